@@ -1,0 +1,69 @@
+"""Throughput of every task's batched paths.
+
+Prints, per task and batch size, loss evaluations/s and value-and-gradient
+evaluations/s (best of ``--repeat`` timed calls after one compile call) and the
+process's peak resident memory after the task's runs. Run it once as is (all
+cores as one XLA device) and once with the batch sharded over host devices:
+
+    python benchmarks/bench_tasks.py
+    XLA_FLAGS=--xla_force_host_platform_device_count=2 python benchmarks/bench_tasks.py
+
+``taskset -c 0`` pins it to one core. ``--tasks``, ``--batches`` and
+``--steps`` shrink the workload.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from codescape import tasks
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def timeit(fn, X, repeat):
+    jax.block_until_ready(fn(X))
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(X))
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--tasks", nargs="*", default=None)
+    p.add_argument("--batches", nargs="*", type=int, default=[1, 50, 250, 500])
+    p.add_argument("--steps", type=int, default=None, help="override the horizon")
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--no-loss", action="store_true", help="time value-and-grad only")
+    args = p.parse_args()
+    names = args.tasks or tasks.names()
+    print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+          f"devices: {len(jax.devices())} x {jax.devices()[0].platform}; "
+          f"affinity: {len(os.sched_getaffinity(0))} cores; jax {jax.__version__}")
+    print(f"{'task':16s} {'batch':>6s} {'loss/s':>10s} {'vg/s':>10s} {'vg s/call':>10s} {'peak MB':>9s}")
+    for name in names:
+        cfg = {} if args.steps is None else {"steps": args.steps}
+        t = tasks.make(name, **cfg)
+        rng = np.random.default_rng(0)
+        for b in args.batches:
+            X = jnp.asarray(rng.uniform(-1, 1, (b, t.dim)), jnp.float32)
+            tl = float("nan") if args.no_loss else timeit(t.batch_loss, X, args.repeat)
+            tg = timeit(t.batch_value_and_grad, X, args.repeat)
+            print(f"{name:16s} {b:6d} {b / tl:10.1f} {b / tg:10.1f} {tg:10.3f} {peak_rss_mb():9.0f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,65 @@
+"""Sharding a batched function's leading axis over every visible JAX device."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
+__all__ = ["BatchedFn", "batch_mesh"]
+
+
+def batch_mesh(devices=None) -> Mesh:
+    """A 1-D mesh named ``"batch"`` over ``devices`` (default: all visible)."""
+    devices = jax.devices() if devices is None else list(devices)
+    return Mesh(np.array(devices), ("batch",))
+
+
+class BatchedFn:
+    """Wrap ``fn(X) -> pytree`` (leading axis = batch) as one jitted, sharded call.
+
+    With more than one device the batch is split over a 1-D mesh with
+    ``shard_map``; every call pads the batch (repeating its first row) to a
+    multiple of ``n_devices * multiple`` and strips the padding from the
+    result, so any batch size works. Each distinct padded size compiles once.
+
+    Args:
+      fn: the per-shard function; it must act row-wise (no cross-row terms).
+      multiple: per-device batch granularity (vector-friendly sizes).
+      devices: devices to use (default all visible).
+    """
+
+    def __init__(self, fn: Callable, multiple: int = 1, devices=None):
+        self.mesh = batch_mesh(devices)
+        self.n_devices = self.mesh.devices.size
+        self.multiple = max(1, int(multiple))
+        if self.n_devices > 1:
+            # check_vma=False: task code need not annotate device-varying values.
+            sharded = jax.shard_map(
+                fn, mesh=self.mesh, in_specs=P("batch"), out_specs=P("batch"), check_vma=False
+            )
+            self._sharding = NamedSharding(self.mesh, P("batch"))
+            self._jit = jax.jit(sharded)
+        else:
+            self._sharding = None
+            self._jit = jax.jit(fn)
+
+    def padded_size(self, b: int) -> int:
+        q = self.n_devices * self.multiple
+        return -(-b // q) * q
+
+    def __call__(self, X):
+        X = jnp.asarray(X)
+        b = X.shape[0]
+        bp = self.padded_size(b)
+        if bp != b:
+            X = jnp.concatenate([X, jnp.broadcast_to(X[:1], (bp - b,) + X.shape[1:])], axis=0)
+        if self._sharding is not None:
+            X = jax.device_put(X, self._sharding)
+        out = self._jit(X)
+        if bp != b:
+            out = jax.tree_util.tree_map(lambda a: a[:b], out)
+        return out

@@ -1,0 +1,149 @@
+"""Atomic, pickle-free files: JSON, NPZ, CSV tables, designs, run metadata."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import platform
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "atomic_write",
+    "save_json",
+    "load_json",
+    "save_npz",
+    "load_npz",
+    "write_table",
+    "read_table",
+    "load_design",
+    "versions",
+]
+
+
+def atomic_write(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` via a temporary file and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _jsonable(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    if hasattr(o, "__array__"):
+        return np.asarray(o).tolist()
+    raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
+
+
+def save_json(path, obj) -> Path:
+    return atomic_write(path, (json.dumps(obj, indent=2, default=_jsonable, sort_keys=False) + "\n").encode())
+
+
+def load_json(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def save_npz(path, **arrays) -> Path:
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    return atomic_write(path, buf.getvalue())
+
+
+def load_npz(path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def write_table(path, rows: list[dict], columns: list[str] | None = None) -> Path:
+    """Write ``rows`` (dicts) as CSV, atomically."""
+    columns = columns or (list(rows[0]) if rows else [])
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k) for k in columns})
+    return atomic_write(path, buf.getvalue().encode())
+
+
+def read_table(path) -> list[dict]:
+    """Read a CSV table written by :func:`write_table`, numbers parsed as floats/ints."""
+
+    def parse(v):
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            return v
+        return int(f) if f.is_integer() and "." not in v and "e" not in v.lower() else f
+
+    with open(path, newline="") as f:
+        return [{k: parse(v) for k, v in r.items()} for r in csv.DictReader(f)]
+
+
+def load_design(path, dim: int | None = None) -> np.ndarray:
+    """Load a design (normalised coordinates) from ``.npz`` (array ``x``),
+    ``.npy``, ``.json`` (a list, or an object with key ``x``) or text."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"design file not found: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        z = load_npz(path)
+        if "x" not in z:
+            raise ValueError(f"{path}: an .npz design needs an array 'x'; found {sorted(z)}")
+        x = z["x"]
+    elif suffix == ".npy":
+        x = np.load(path, allow_pickle=False)
+    elif suffix == ".json":
+        obj = load_json(path)
+        x = np.asarray(obj["x"] if isinstance(obj, dict) else obj, dtype=np.float64)
+    else:
+        x = np.loadtxt(path, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    if dim is not None and x.shape != (dim,):
+        raise ValueError(f"{path}: design has {x.size} entries, the task needs {dim}")
+    return x
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python, the platform and the numerical stack, for run records."""
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for mod in ("codescape", "jax", "jaxlib", "optax", "evosax", "numpy"):
+        try:
+            m = __import__(mod)
+            out[mod] = getattr(m, "__version__", "?")
+        except Exception:  # pragma: no cover - optional
+            out[mod] = "missing"
+    try:
+        import jax
+
+        out["devices"] = ", ".join(str(d) for d in jax.devices())
+    except Exception:  # pragma: no cover
+        pass
+    return out

@@ -1,0 +1,118 @@
+"""Evolutionary baselines from evosax 0.3: CMA-ES and a simple GA.
+
+The distribution mean (CMA-ES) or the initial population's centre (GA) is drawn
+uniformly from ``[-init_scale, init_scale]^n`` like the paper's other
+baselines; ``sigma`` is CMA-ES's initial step size and the GA's mutation
+standard deviation. evosax's own defaults stand otherwise (elite ratio 0.5,
+CMA-ES weights, GA crossover rate 0). The GA's first population is
+``centre + sigma * N(0, I)``.
+
+``bounds`` decides what the algorithm learns from (see
+:class:`~codescape.optim.base.Algorithm`): with ``"clip"`` it is told the
+clipped candidates that were evaluated; with ``"evaluate-clipped"`` it is told
+its own unclipped samples (CMA-ES's step size may then grow far beyond the box).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import jax
+import jax.numpy as jnp
+import optax
+from evosax.algorithms import CMA_ES, SimpleGA
+
+from .base import Algorithm, register
+
+__all__ = ["CMAES", "GA", "EvoState"]
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class EvoState:
+    """Attributes: ``es`` evosax state; ``params`` evosax params; ``key``;
+    ``generation`` told so far; ``x0`` ``(population, n)`` first candidates (GA)."""
+
+    es: Any
+    params: Any
+    key: jax.Array
+    generation: jax.Array
+    x0: jax.Array
+
+
+@dataclass(frozen=True)
+class _Evosax(Algorithm):
+    numeric: ClassVar[tuple[str, ...]] = ("sigma",)
+    sigma: float = 0.2
+
+    def validate(self):
+        if not self.sigma > 0:
+            raise ValueError(f"sigma must be > 0, got {self.sigma}")
+
+
+@register
+@dataclass(frozen=True)
+class CMAES(_Evosax):
+    """``evosax.algorithms.CMA_ES`` with ``std_init = sigma``."""
+
+    name: ClassVar[str] = "cma-es"
+
+    def _es(self, dim):
+        return CMA_ES(population_size=self.population, solution=jnp.zeros(dim))
+
+    def init(self, key, dim: int, morphology=None) -> EvoState:
+        es = self._es(dim)
+        k_mean, k_init, key = jax.random.split(key, 3)
+        params = es.default_params.replace(std_init=jnp.asarray(self.sigma, jnp.float32))
+        mean = self.uniform_start(k_mean, (dim,))
+        state = es.init(k_init, mean, params)
+        return EvoState(state, params, key, jnp.asarray(0, jnp.int32), jnp.zeros((0, dim)))
+
+    def ask(self, key, state: EvoState):
+        es = self._es(state.x0.shape[1])
+        X, es_state = es.ask(key, state.es, state.params)
+        return X, EvoState(es_state, state.params, state.key, state.generation, state.x0)
+
+    def tell(self, state: EvoState, X, losses, grads) -> EvoState:
+        es = self._es(X.shape[1])
+        key, k = jax.random.split(state.key)
+        es_state, _ = es.tell(k, self.keep(X), losses, state.es, state.params)
+        return EvoState(es_state, state.params, key, state.generation + 1, state.x0)
+
+
+@register
+@dataclass(frozen=True)
+class GA(_Evosax):
+    """``evosax.algorithms.SimpleGA`` with a constant mutation std ``sigma``."""
+
+    name: ClassVar[str] = "ga"
+
+    def _es(self, dim, sigma):
+        return SimpleGA(population_size=self.population, solution=jnp.zeros(dim), std_schedule=lambda _: sigma)
+
+    def init(self, key, dim: int, morphology=None) -> EvoState:
+        k_mean, k_pop, k_init, key = jax.random.split(key, 4)
+        sigma = jnp.asarray(self.sigma, jnp.float32)
+        es = self._es(dim, sigma)
+        params = es.default_params
+        centre = self.uniform_start(k_mean, (dim,))
+        x0 = self.keep(centre + sigma * jax.random.normal(k_pop, (self.population, dim)))
+        # a placeholder evosax state of the right structure; replaced at the first tell
+        es_state = es.init(k_init, x0, jnp.full((self.population,), jnp.inf), params)
+        return EvoState(es_state, {"evosax": params, "sigma": sigma}, key, jnp.asarray(0, jnp.int32), x0)
+
+    def ask(self, key, state: EvoState):
+        es = self._es(state.x0.shape[1], state.params["sigma"])
+        X, es_state = es.ask(key, state.es, state.params["evosax"])
+        X = jnp.where(state.generation == 0, state.x0, X)
+        return X, EvoState(es_state, state.params, state.key, state.generation, state.x0)
+
+    def tell(self, state: EvoState, X, losses, grads) -> EvoState:
+        es = self._es(X.shape[1], state.params["sigma"])
+        key, k = jax.random.split(state.key)
+        Xk = self.keep(X)
+        first = es.init(k, Xk, losses, state.params["evosax"])
+        later, _ = es.tell(k, Xk, losses, state.es, state.params["evosax"])
+        es_state = jax.tree_util.tree_map(lambda a, b: jnp.where(state.generation == 0, a, b), first, later)
+        return EvoState(es_state, state.params, key, state.generation + 1, state.x0)

@@ -1,0 +1,292 @@
+"""GC-PFO (Vaish & Brock, "Identifying and Exploiting Structure in Robot
+Co-Design", RA-L 2026, Algorithm 1), PFO, and the paper's two ablations.
+
+Per iteration ``i`` of ``iters``, for each of ``R`` regions of ``P`` particles:
+
+1. evaluate losses ``L_rj`` and gradients (the loop does this);
+2. resample ``P`` particles with ``p_rj ∝ exp(-L_rj / tau_i)``,
+   ``tau_i = 1 / (1 + kappa i / iters)``                       (Algorithm 1);
+3. ``C_r = 1/P sum_j g_j g_j^T``                                 (Eq. covariance);
+4. ``C_r = V_r Lambda_r V_r^T``                                  (Eq. eigendecomposition),
+   computed from the thin SVD of the ``P x n`` gradient matrix:
+   ``G / sqrt(P) = U S V^T`` gives ``Lambda = S^2`` (C has rank <= P);
+5. ``beta_r = V_r Lambda~_r``, ``Lambda~ = Lambda / (tr(Lambda)/n + eps)``
+                                                                  (Eq. bias);
+6. ``x_rj <- x_rj + sigma beta_r eta_rj``, ``eta ~ N(0, I)``    (Algorithm 1).
+
+PFO is the same filter with ``beta = I``. The perturbation covariance of GC-PFO
+is ``sigma^2 V Lambda~^2 V^T``.
+
+Choices the paper leaves open, each an option (defaults = the literal reading):
+
+* ``kappa`` (default 5.0): annealing rate.
+* ``cov_from``: ``"resampled"`` (default; Algorithm 1 computes C after the
+  resampling step, from the resampled particles' gradients, duplicates
+  included) or ``"evaluated"`` (all P gradients as evaluated).
+* ``loss_scaling``: ``"raw"`` (default: ``exp(-L / tau)`` on the raw losses) or
+  ``"standardize"`` (losses standardised within each region first, over its
+  finite entries; raw loss scales differ by orders of magnitude between tasks).
+* initialisation: region means uniform in ``[-init_scale, init_scale]^n``
+  (paper: sigma = 0.5), particles ``mean + init_spread * eta`` (default
+  ``init_spread = sigma``), kept in the box.
+* ``bounds``: ``"clip"`` (default) clips particles to the box after each move;
+  ``"evaluate-clipped"`` keeps them where they land and evaluates them clipped.
+* ``eps`` (default 1e-8) in Lambda~.
+
+Failures never poison the filter: non-finite losses count as ``+inf``
+(probability zero unless the whole region failed, then uniform) and their
+gradients as zeros, so they add nothing to C.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+
+from .base import Algorithm, register
+
+__all__ = [
+    "GCPFO",
+    "PFO",
+    "GCPFONoP2",
+    "GCPFONoP3",
+    "PFOState",
+    "temperature",
+    "resampling_probabilities",
+    "bias",
+    "gradient_eigenpairs",
+]
+
+COV_FROM = ("resampled", "evaluated")
+LOSS_SCALING = ("raw", "standardize")
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class PFOState:
+    """Particle filter state.
+
+    Attributes:
+      x: ``(R, P, n)`` particles (the candidates of the next ``ask``).
+      iteration: iterations told so far in this (re)start.
+      hp: numeric hyperparameters.
+      morph: ``(n,)`` bool morphology mask (used by the no-P3 ablation).
+      key: PRNG key for resampling and moves, split at every ``tell``.
+    """
+
+    x: jax.Array
+    iteration: jax.Array
+    hp: dict
+    morph: jax.Array
+    key: jax.Array
+
+
+def temperature(i, iters, kappa):
+    """``tau_i = 1 / (1 + kappa * i / iters)`` (Algorithm 1)."""
+    return 1.0 / (1.0 + kappa * (i / iters))
+
+
+def resampling_probabilities(losses, tau, scaling: str = "raw"):
+    """``p_j ∝ exp(-L_j / tau)`` over the last axis (Algorithm 1, Resample).
+
+    Non-finite losses get probability zero; a row with no finite loss is uniform.
+    ``scaling="standardize"`` first maps the finite losses of each row to zero
+    mean and unit standard deviation.
+    """
+    finite = jnp.isfinite(losses)
+    if scaling == "standardize":
+        n = jnp.maximum(finite.sum(-1, keepdims=True), 1)
+        mean = jnp.sum(jnp.where(finite, losses, 0.0), -1, keepdims=True) / n
+        var = jnp.sum(jnp.where(finite, (losses - mean) ** 2, 0.0), -1, keepdims=True) / n
+        losses = (losses - mean) / jnp.sqrt(var + 1e-12)
+    logits = jnp.where(finite, -losses / tau, -jnp.inf)
+    any_finite = finite.any(-1, keepdims=True)
+    logits = jnp.where(any_finite, logits, 0.0)
+    return jax.nn.softmax(logits, axis=-1)
+
+
+def gradient_eigenpairs(G):
+    """Eigenpairs of ``C = G^T G / P`` from the thin SVD of ``G`` (``(P, n)``).
+
+    Returns:
+      ``(lam, V)``: ``lam`` of shape ``(k,)`` descending, ``V`` of shape
+      ``(n, k)`` (columns), ``k = min(P, n)``; the other ``n - k`` eigenvalues
+      of C are zero.
+    """
+    P = G.shape[0]
+    _, s, vt = jnp.linalg.svd(G / jnp.sqrt(P), full_matrices=False)
+    return s**2, vt.T
+
+
+def bias(lam, V, n: int, eps):
+    """``beta = V Lambda~``, ``Lambda~ = Lambda / (tr(Lambda)/n + eps)`` (Eq. bias).
+
+    Args:
+      lam: ``(k,)`` eigenvalues (the zero ones may be omitted: they add nothing
+        to the trace).
+      V: ``(n, k)`` eigenvectors.
+      n: the ambient dimension (the trace is averaged over all n eigenvalues).
+    """
+    lam_t = lam / (jnp.sum(lam) / n + eps)
+    return V * lam_t[None, :]
+
+
+@register
+@dataclass(frozen=True)
+class GCPFO(Algorithm):
+    """Gradient Covariance Particle Filter Optimisation (Algorithm 1).
+
+    Attributes:
+      particles: particles per region ``P`` (regions ``R = population / P``).
+      sigma: step size in box units.
+      kappa: annealing rate of the temperature.
+      eps: the epsilon of Eq. (bias).
+      init_spread: spread of the particles around their region mean at start
+        (None: ``sigma``).
+      cov_from, loss_scaling: see the module docstring.
+    """
+
+    name: ClassVar[str] = "gc-pfo"
+    uses_grad: ClassVar[bool] = True
+    numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread")
+
+    particles: int = 50
+    sigma: float = 0.2
+    kappa: float = 5.0
+    eps: float = 1e-8
+    init_spread: float | None = None
+    cov_from: str = "resampled"
+    loss_scaling: str = "raw"
+
+    @property
+    def init_spread_value(self) -> float:
+        return self.sigma if self.init_spread is None else self.init_spread
+
+    def validate(self):
+        if not self.sigma > 0:
+            raise ValueError(f"sigma must be > 0, got {self.sigma}")
+        if self.kappa < 0:
+            raise ValueError(f"kappa must be >= 0, got {self.kappa}")
+        if self.eps < 0:
+            raise ValueError(f"eps must be >= 0, got {self.eps}")
+        if self.particles < 2:
+            raise ValueError(f"particles (per region) must be >= 2, got {self.particles}")
+        if self.population % self.particles:
+            raise ValueError(
+                f"population ({self.population}) must be a multiple of particles per region ({self.particles})"
+            )
+        if self.cov_from not in COV_FROM:
+            raise ValueError(f"cov_from must be one of {COV_FROM}, got {self.cov_from!r}")
+        if self.loss_scaling not in LOSS_SCALING:
+            raise ValueError(f"loss_scaling must be one of {LOSS_SCALING}, got {self.loss_scaling!r}")
+
+    @property
+    def regions(self) -> int:
+        return self.population // self.particles
+
+    def hp(self, dtype=jnp.float32):
+        return {
+            "sigma": jnp.asarray(self.sigma, dtype),
+            "kappa": jnp.asarray(self.kappa, dtype),
+            "eps": jnp.asarray(self.eps, dtype),
+            "init_spread": jnp.asarray(self.init_spread_value, dtype),
+        }
+
+    def init(self, key, dim: int, morphology=None) -> PFOState:
+        key, k_mean, k_x = jax.random.split(key, 3)
+        R, P = self.regions, self.particles
+        hp = self.hp()
+        means = self.uniform_start(k_mean, (R, 1, dim))
+        x = means + hp["init_spread"] * jax.random.normal(k_x, (R, P, dim))
+        morph = jnp.zeros(dim, bool) if morphology is None else jnp.asarray(morphology, bool)
+        return PFOState(x=self.keep(x), iteration=jnp.asarray(0, jnp.int32), hp=hp, morph=morph, key=key)
+
+    def ask(self, key, state: PFOState):
+        R, P, n = state.x.shape
+        return state.x.reshape(R * P, n), state
+
+    # the search direction of one region: (n, k) matrix B with step sigma * B @ eta
+    def directions(self, G, i, state: PFOState):
+        lam, V = gradient_eigenpairs(G)
+        return bias(lam, V, G.shape[-1], state.hp["eps"])
+
+    def step_mask(self, key, state: PFOState, shape):
+        """Multiplicative mask on the steps (all ones except in the no-P3 ablation)."""
+        return None
+
+    def tell(self, state: PFOState, X, losses, grads) -> PFOState:
+        R, P, n = state.x.shape
+        X = X.reshape(R, P, n)
+        L = jnp.where(jnp.isfinite(losses), losses, jnp.inf).reshape(R, P)
+        i = state.iteration
+        key, k_res, k_eta, k_mask = jax.random.split(state.key, 4)
+
+        tau = temperature(i.astype(L.dtype), self.iterations, state.hp["kappa"])
+        probs = resampling_probabilities(L, tau, self.loss_scaling)  # (R, P)
+        idx = jax.vmap(lambda k, p: jax.random.choice(k, P, (P,), p=p))(jax.random.split(k_res, R), probs)
+        x_res = jnp.take_along_axis(X, idx[..., None], axis=1)  # (R, P, n)
+
+        if self.uses_grad:
+            G = grads.reshape(R, P, n)
+            G = jnp.where(jnp.isfinite(L)[..., None] & jnp.isfinite(G), G, 0.0)
+            if self.cov_from == "resampled":
+                G = jnp.take_along_axis(G, idx[..., None], axis=1)
+            B = jax.vmap(lambda g: self.directions(g, i, state))(G)  # (R, n, k)
+            eta = jax.random.normal(k_eta, (R, P, B.shape[-1]), X.dtype)
+            step = jnp.einsum("rnk,rpk->rpn", B, eta)
+        else:
+            step = jax.random.normal(k_eta, (R, P, n), X.dtype)
+        mask = self.step_mask(k_mask, state, (R, P, n))
+        if mask is not None:
+            step = step * mask
+        x_new = x_res + state.hp["sigma"] * step
+        return PFOState(x=self.keep(x_new), iteration=i + 1, hp=state.hp, morph=state.morph, key=key)
+
+
+@register
+@dataclass(frozen=True)
+class PFO(GCPFO):
+    """Particle Filter Optimisation: GC-PFO with ``beta = I`` (isotropic steps)."""
+
+    name: ClassVar[str] = "pfo"
+    uses_grad: ClassVar[bool] = False
+
+
+@register
+@dataclass(frozen=True)
+class GCPFONoP2(GCPFO):
+    """Ablation "w/o P2": only the top ``k_i`` eigenvalues are kept, ``k_i``
+    falling linearly from ``n`` (first iteration) to 1 (last iteration); Lambda~
+    is then formed from the truncated spectrum (its mean over all n)."""
+
+    name: ClassVar[str] = "gc-pfo-no-p2"
+
+    def directions(self, G, i, state):
+        lam, V = gradient_eigenpairs(G)
+        n = G.shape[-1]
+        frac = jnp.where(self.iterations > 1, i / jnp.maximum(self.iterations - 1, 1), 1.0)
+        k = jnp.round(n - (n - 1) * jnp.clip(frac, 0.0, 1.0))
+        lam = jnp.where(jnp.arange(lam.shape[0]) < k, lam, 0.0)
+        return bias(lam, V, n, state.hp["eps"])
+
+
+@register
+@dataclass(frozen=True)
+class GCPFONoP3(GCPFO):
+    """Ablation "w/o P3": from iteration ``after`` on (default 20), each iteration
+    a random half of each region's particles moves only in morphology
+    dimensions and the other half only in control dimensions (the step is
+    masked). Needs the task's morphology mask (the loop passes it to ``init``)."""
+
+    name: ClassVar[str] = "gc-pfo-no-p3"
+    after: int = 20
+
+    def step_mask(self, key, state, shape):
+        R, P, n = shape
+        half = jax.vmap(lambda k: jax.random.permutation(k, P) < P // 2)(jax.random.split(key, R))  # (R, P)
+        morph = state.morph[None, None, :]
+        mask = jnp.where(half[..., None], morph, ~morph).astype(state.x.dtype)
+        return jnp.where(state.iteration >= self.after, mask, jnp.ones_like(mask))

@@ -1,0 +1,48 @@
+"""Shared test helpers: tolerances live here, one place per dtype."""
+
+import os
+
+import jax
+import numpy as np
+import pytest
+
+#: tolerances per dtype: (rtol, atol)
+TOL = {
+    "float64": (1e-10, 1e-12),
+    "float32": (1e-5, 1e-6),
+    # float32 gradients through contact-rich dynamics: round-off differs between
+    # batch shapes (different vectorisation) and is amplified over the horizon
+    "float32_grad": (2e-3, 1e-5),
+    # autodiff vs central finite differences (float64, step 1e-6)
+    "fd": (1e-4, 1e-7),
+}
+
+
+def assert_close(a, b, kind="float32"):
+    rtol, atol = TOL[kind]
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=rtol, atol=atol)
+
+
+@pytest.fixture
+def x64():
+    """Run a test in float64."""
+    with jax.enable_x64(True):
+        yield
+
+
+@pytest.fixture(scope="session")
+def rng():
+    return np.random.default_rng(0)
+
+
+def run_python(code: str, devices: int = 1, timeout: int = 600) -> str:
+    """Run ``code`` in a fresh interpreter with ``devices`` host devices; return stdout."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=timeout)
+    if r.returncode != 0:
+        raise AssertionError(f"subprocess failed:\n{r.stdout}\n{r.stderr}")
+    return r.stdout
