@@ -60,6 +60,11 @@ class BatchedFn:
         if self._sharding is not None:
             X = jax.device_put(X, self._sharding)
         out = self._jit(X)
+        if self._sharding is not None:
+            # Hand back single-device arrays: downstream code (the optimisers'
+            # tell, with SVDs and sampling) then never runs as a multi-device
+            # program, which on XLA:CPU host devices was seen to deadlock.
+            out = jax.device_put(out, self.mesh.devices.flat[0])
         if bp != b:
             out = jax.tree_util.tree_map(lambda a: a[:b], out)
         return out

@@ -125,7 +125,7 @@ def optimize(
     resume: bool = False,
     checkpoint_every: int = 5,
     progress: bool = False,
-    callback: Callable[[dict], Any] | None = None,
+    callback: Callable[[dict, np.ndarray, np.ndarray], Any] | None = None,
     stop_after: int | None = None,
     **hparams,
 ) -> Result:
@@ -144,7 +144,9 @@ def optimize(
       resume: continue from ``out/checkpoint.npz`` if it exists.
       checkpoint_every: iterations between checkpoints.
       progress: print a progress bar to stderr.
-      callback: called with each history row.
+      callback: called as ``callback(row, X, losses)`` after every iteration with
+        its history row, the evaluated (clipped) candidates ``(population, dim)``
+        and their losses (numpy arrays).
       stop_after: stop after this many iterations of this call (for tests of
         resumption: it simulates a kill after a checkpoint).
       **hparams: algorithm hyperparameters (e.g. ``sigma=0.2``).
@@ -269,7 +271,7 @@ def optimize(
         }
         history.append(row)
         if callback is not None:
-            callback(row)
+            callback(row, np.asarray(Xe), Ln)
         bar.update(evals, best_loss, it)
         if out is not None and (it % checkpoint_every == 0):
             save()

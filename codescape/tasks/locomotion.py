@@ -138,7 +138,7 @@ class LocomotionConfig:
     checkpoint_every: int = 2
     fast_sin: bool = True
     diverged_loss: float = 10.0
-    batch_multiple: int = 1
+    batch_multiple: int = 8
 
     def sim_config(self) -> ms.MassSpringConfig:
         fields = {f.name for f in dataclasses.fields(ms.MassSpringConfig)}
