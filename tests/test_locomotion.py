@@ -11,7 +11,7 @@ from codescape import tasks
 from codescape.tasks import mass_spring as ms
 from codescape.tasks.locomotion import ROBOT_CELLS, lattice_robot
 
-from conftest import TOL, assert_close
+from conftest import TOL, assert_close, assert_grad_close
 
 SHORT = 150  # steps: includes ground contact from the first step on
 
@@ -136,8 +136,19 @@ def test_batch_equals_loop_and_vmap(rng):
     assert_close(vm, loop)
     vals, grads = t.batch_value_and_grad(X)
     assert_close(vals, batch)
-    g0 = jax.grad(t.loss)(X[0])
-    assert_close(grads[0], g0, "float32_grad")
+    for i in range(len(X)):
+        assert_grad_close(grads[i], jax.grad(t.loss)(X[i]))
+
+
+def test_float32_gradients_agree_with_float64(rng):
+    t = tasks.make("locomotion_84", steps=SHORT)
+    X = rng.uniform(-1, 1, (4, t.dim))
+    _, g32 = t.batch_value_and_grad(jnp.asarray(X, jnp.float32))
+    with jax.enable_x64(True):
+        _, g64 = t.batch_value_and_grad(jnp.asarray(X, jnp.float64))
+        assert g64.dtype == jnp.float64
+    for a, b in zip(np.asarray(g32), np.asarray(g64)):
+        assert_grad_close(a, b)
 
 
 def test_same_input_same_output(rng):

@@ -170,6 +170,7 @@ class LocomotionTask(Task):
         self.robot = robot
         # Simulate with actuators numbered first (identical physics, no gather).
         self._sim_robot, self._perm = robot.actuators_first_order()
+        self._perm = self._perm.astype(np.int32)  # int32 indices work with and without x64
         self.config = config or LocomotionConfig()
         self.sim = self.config.sim_config()
         self.space = locomotion_design_space(robot)
