@@ -3,6 +3,7 @@
 from . import mass_spring
 from .base import Task, custom, make, names, register
 from .locomotion import LocomotionConfig, LocomotionTask, lattice_robot, locomotion_design_space
+from .manipulation import ManipulationConfig, ManipulationTask
 from .space import DesignSpace
 
 __all__ = [
@@ -17,4 +18,6 @@ __all__ = [
     "LocomotionTask",
     "lattice_robot",
     "locomotion_design_space",
+    "ManipulationConfig",
+    "ManipulationTask",
 ]

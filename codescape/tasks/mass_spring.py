@@ -35,6 +35,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._scan import checkpointed_scan
+
 __all__ = ["MassSpringConfig", "Robot", "SimState", "Design", "init", "step", "simulate", "rollout"]
 
 
@@ -308,27 +310,9 @@ def simulate(robot: Robot, cfg: MassSpringConfig, design: Design, state: SimStat
     batch = design.l0.shape[-1]
     if state is None:
         state = init(robot, batch, design.l0.dtype)
-    n_trans = cfg.steps - 1
-    chunk = min(cfg.checkpoint_every, n_trans)
-    n_chunks, rem = divmod(n_trans, chunk)
-
-    def run(state, t0, length):
-        def body(s, i):
-            return step(robot, cfg, design, s, t0 + i), None
-
-        s, _ = jax.lax.scan(body, state, jnp.arange(length), unroll=length if length <= 2 else 1)
-        return s
-
-    @jax.checkpoint
-    def chunk_fn(s, c):
-        return run(s, c * chunk, chunk)
-
-    def outer(s, c):
-        return chunk_fn(s, c), None
-
-    state, _ = jax.lax.scan(outer, state, jnp.arange(n_chunks))
-    if rem:
-        state = run(state, n_chunks * chunk, rem)
+    state = checkpointed_scan(
+        lambda s, t: step(robot, cfg, design, s, t), state, cfg.steps - 1, cfg.checkpoint_every
+    )
     return _finalise(robot, cfg, state)
 
 

@@ -1,0 +1,149 @@
+"""Manipulation tasks: layout, initial clearance, PBD invariants, gradients, angle unwrapping."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from codescape import tasks
+from codescape.tasks import pbd
+
+from conftest import TOL
+
+sdf_t = jax.vmap(pbd.ellipse_sdf, in_axes=(0, 0, 0, None, None))
+
+
+@pytest.mark.parametrize("name, dim, morph, ctrl, nb", [("manipulation_216", 216, 200, 16, 14),
+                                                       ("manipulation_320", 320, 300, 20, 21)])
+def test_dims_and_groups(name, dim, morph, ctrl, nb):
+    t = tasks.make(name, n_envs=2, steps=10)
+    assert (t.dim, t.space.n_morphology, t.space.n_control) == (dim, morph, ctrl)
+    assert t.ladder.nb == nb and t.ladder.springs_per_finger == 5 * nb + 1
+    assert t.space.morphology[:morph].all() and not t.space.morphology[morph:].any()
+    assert t.space.names[0] == "f0.k[0:rung]" and t.space.names[-1].startswith("f1.kappa.lower")
+
+
+@pytest.mark.parametrize("name", ["manipulation_216", "manipulation_320"])
+def test_no_contact_at_start_even_at_box_corners(name, rng):
+    t = tasks.make(name, n_envs=20, steps=10)
+    X = np.sign(rng.uniform(-1, 1, (64, t.dim)))
+    X = np.concatenate([X, -np.ones((1, t.dim)), np.ones((1, t.dim))])
+    scene, state, _ = t.scene_and_state(jnp.asarray(X, jnp.float32))
+    d, _ = pbd.ellipse_sdf(state.x, state.obj.c, state.obj.theta, scene.a, scene.b)
+    r = t.phys.radius
+    assert float(d.min()) > r
+    assert float(state.x[:, 1].min()) > r
+    assert float(jnp.abs(state.x[:, 0]).max()) < t.phys.wall - r
+    # the object rests on the ground
+    np.testing.assert_allclose(np.asarray(state.obj.c[1]), np.asarray(scene.b), rtol=1e-6)
+
+
+def test_losses_and_gradients_finite_for_random_designs(rng):
+    t = tasks.make("manipulation_216", n_envs=2, steps=80, checkpoint_group=0)
+    X = jnp.asarray(rng.uniform(-1, 1, (100, t.dim)), jnp.float32)
+    L, G = t.batch_value_and_grad(X)
+    assert np.all(np.isfinite(np.asarray(L))) and np.all(np.isfinite(np.asarray(G)))
+    assert np.all(np.asarray(L) < t.worst_loss)
+
+
+def test_gradients_match_finite_differences(x64, rng):
+    t = tasks.make("manipulation_216", n_envs=1, steps=30, checkpoint_group=0)
+    f = jax.jit(t.loss)
+    g = jax.jit(jax.grad(t.loss))
+    rtol, atol = TOL["fd"]
+    h = 1e-6
+    x = jnp.asarray(rng.uniform(-0.8, 0.8, t.dim))
+    grad = g(x)
+    assert float(jnp.abs(grad).max()) > 0
+    for i in (0, 80, 98, 99, 200, 207):  # k, l0/w, d, control
+        e = jnp.zeros(t.dim).at[i].set(1.0)
+        fd = (f(x + h * e) - f(x - h * e)) / (2 * h)
+        assert abs(float(grad[i]) - float(fd)) <= rtol * abs(float(fd)) + atol, (i, float(grad[i]), float(fd))
+    u = jnp.asarray(rng.normal(size=t.dim))
+    fd = (f(x + h * u) - f(x - h * u)) / (2 * h)
+    assert abs(float(grad @ u) - float(fd)) <= rtol * abs(float(fd)) + atol
+
+
+def _areas(t, fingers):
+    tri = t.ladder.triangles()
+    p1, p2, p3 = fingers[:, tri[:, 0]], fingers[:, tri[:, 1]], fingers[:, tri[:, 2]]
+    return 0.5 * ((p2[..., 0, :] - p1[..., 0, :]) * (p3[..., 1, :] - p1[..., 1, :])
+                  - (p2[..., 1, :] - p1[..., 1, :]) * (p3[..., 0, :] - p1[..., 0, :]))
+
+
+@pytest.fixture(scope="module")
+def curl_task():
+    return tasks.make("manipulation_216", n_envs=2, steps=1000, torque_scale=0.0)
+
+
+def test_projection_keeps_particles_out_and_blocks_positive(curl_task, rng):
+    t = curl_task
+    ctrl = np.flatnonzero(t.space.control)
+    for x in (np.where(t.space.control, 1.0, 0.0), rng.uniform(-1, 1, t.dim)):
+        ro = t.rollout(x, every=10)
+        d, _ = sdf_t(jnp.asarray(ro.fingers), jnp.asarray(ro.centre), jnp.asarray(ro.theta),
+                     jnp.asarray(ro.a), jnp.asarray(ro.b))
+        assert float(d.min()) > t.phys.radius - 2e-3  # never inside the object, at most 2e-3 into the radius
+        assert ro.fingers[..., 1, :].min() >= t.phys.radius - 1e-6
+        area = _areas(t, ro.fingers)
+        assert np.all(area / area[:1] > 0.1)
+    assert len(ctrl) == 16
+
+
+def test_object_at_rest_stays_at_rest(curl_task):
+    ro = curl_task.rollout(np.zeros(curl_task.dim), every=100)
+    np.testing.assert_allclose(ro.centre, np.broadcast_to(ro.centre[:1], ro.centre.shape), atol=1e-6)
+    np.testing.assert_allclose(ro.theta, 0.0, atol=1e-6)
+
+
+def test_left_finger_curl_turns_object_clockwise(curl_task):
+    t = curl_task
+    x = np.zeros(t.dim)
+    x[np.flatnonzero(t.space.control)[:8]] = 1.0  # left finger, both halves, curled in
+    ro = t.rollout(x, every=100)
+    # its tip sweeps up the object's left side: the left end rises, theta < 0 (clockwise)
+    assert np.all(ro.theta[-1] < -0.1)
+
+
+@pytest.mark.parametrize("name", ["manipulation_216", "manipulation_320"])
+def test_stiffness_within_stability_bound(name):
+    t = tasks.make(name, n_envs=1, steps=10)
+    k_max = t.space.upper[t.space.names.index("f0.k[1:side0]")]
+    assert k_max * t.phys.dt**2 / 1.0 < 0.5  # every spring alone: k dt^2 / m well below 1
+    # the whole ladder at the stiffest corner: omega_max^2 dt^2 < 4 (explicit Euler limit)
+    X = jnp.asarray(np.where(t.space.morphology, 1.0, 0.0)[None], jnp.float32).at[0].set(
+        jnp.where(jnp.asarray(["k[" in n for n in t.space.names]), 1.0, -1.0))
+    scene, state, _ = t.scene_and_state(X)
+    a, b = t.ladder.sim_endpoints()
+    x0 = np.asarray(state.x[..., 0], np.float64)
+    k = np.asarray(scene.k[:, 0], np.float64)
+    P = t.ladder.n_particles
+    K = np.zeros((2 * P, 2 * P))
+    for s in range(len(a)):
+        u = x0[a[s]] - x0[b[s]]
+        u /= np.linalg.norm(u)
+        blk = k[s] * np.outer(u, u)
+        for i, j, sg in ((a[s], a[s], 1), (b[s], b[s], 1), (a[s], b[s], -1), (b[s], a[s], -1)):
+            K[2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += sg * blk
+    free = np.repeat(~t.ladder.fixed(), 2)
+    lam = np.linalg.eigvalsh(K[np.ix_(free, free)]).max()
+    assert lam * t.phys.dt**2 < 4.0
+
+
+def test_half_turn_reads_as_pi():
+    for name, target in (("manipulation_216", np.pi / 2), ("manipulation_320", np.pi)):
+        t = tasks.make(name, n_envs=1, steps=10)
+        scene, state, _ = t.scene_and_state(jnp.zeros((1, t.dim)))
+        for theta in (np.pi, -np.pi, 2 * np.pi):
+            obj = dataclasses.replace(state.obj, theta=jnp.full_like(state.obj.theta, theta))
+            s = dataclasses.replace(state, obj=obj)
+            contact = float(t.env_losses(scene, state)[0] - (target - 0.0) ** 2)
+            got = float(t.env_losses(scene, s)[0]) - contact
+            assert got == pytest.approx((target - theta) ** 2, rel=1e-5, abs=1e-4)
+    # and the simulated angle is integrated, never wrapped: a spun-up object passes pi
+    t = tasks.make("manipulation_320", n_envs=4, steps=600, torque_scale=60.0, torque_every=1000)
+    ro = t.rollout(np.zeros(t.dim), every=50)
+    assert np.abs(ro.theta[-1]).max() > np.pi
+    assert np.all(np.abs(np.diff(ro.theta, axis=0)) < 1.0)  # no 2 pi jumps
