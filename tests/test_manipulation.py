@@ -144,6 +144,6 @@ def test_half_turn_reads_as_pi():
             assert got == pytest.approx((target - theta) ** 2, rel=1e-5, abs=1e-4)
     # and the simulated angle is integrated, never wrapped: a spun-up object passes pi
     t = tasks.make("manipulation_320", n_envs=4, steps=600, torque_scale=60.0, torque_every=1000)
-    ro = t.rollout(np.zeros(t.dim), every=50)
+    ro = t.rollout(np.zeros(t.dim), every=5)
     assert np.abs(ro.theta[-1]).max() > np.pi
     assert np.all(np.abs(np.diff(ro.theta, axis=0)) < 1.0)  # no 2 pi jumps
