@@ -9,7 +9,8 @@ cores as one XLA device) and once with the batch sharded over host devices:
     XLA_FLAGS=--xla_force_host_platform_device_count=2 python benchmarks/bench_tasks.py
 
 ``taskset -c 0`` pins it to one core. ``--tasks``, ``--batches`` and
-``--steps`` shrink the workload.
+``--steps`` shrink the workload. Manipulation tasks default to batches 50 and
+500 with value-and-grad only, timed once (a batch of 500 takes minutes).
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ def timeit(fn, X, repeat):
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--tasks", nargs="*", default=None)
-    p.add_argument("--batches", nargs="*", type=int, default=[1, 50, 250, 500])
+    p.add_argument("--batches", nargs="*", type=int, default=None,
+                   help="default: 1 50 250 500 (locomotion), 50 500 (manipulation)")
     p.add_argument("--steps", type=int, default=None, help="override the horizon")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--no-loss", action="store_true", help="time value-and-grad only")
@@ -58,10 +60,13 @@ def main():
         cfg = {} if args.steps is None else {"steps": args.steps}
         t = tasks.make(name, **cfg)
         rng = np.random.default_rng(0)
-        for b in args.batches:
+        heavy = name.startswith("manipulation")
+        batches = args.batches or ([50, 500] if heavy else [1, 50, 250, 500])
+        repeat = 1 if heavy else args.repeat
+        for b in batches:
             X = jnp.asarray(rng.uniform(-1, 1, (b, t.dim)), jnp.float32)
-            tl = float("nan") if args.no_loss else timeit(t.batch_loss, X, args.repeat)
-            tg = timeit(t.batch_value_and_grad, X, args.repeat)
+            tl = float("nan") if (args.no_loss or heavy) else timeit(t.batch_loss, X, repeat)
+            tg = timeit(t.batch_value_and_grad, X, repeat)
             print(f"{name:16s} {b:6d} {b / tl:10.1f} {b / tg:10.1f} {tg:10.3f} {peak_rss_mb():9.0f}", flush=True)
 
 

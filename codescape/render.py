@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["render", "render_locomotion"]
+__all__ = ["render", "render_locomotion", "render_manipulation"]
 
 
 def _mpl():
@@ -28,10 +28,13 @@ def render(task, x, out, fps: int = 30, frames: int = 120, **kw) -> Path:
     (a still of the last frame with the whole reference path).
     """
     from .tasks.locomotion import LocomotionTask
+    from .tasks.manipulation import ManipulationTask
 
     if isinstance(task, LocomotionTask):
         return render_locomotion(task, x, out, fps=fps, frames=frames, **kw)
-    raise ValueError(f"task {task.name!r} has no renderer (supported: locomotion tasks)")
+    if isinstance(task, ManipulationTask):
+        return render_manipulation(task, x, out, fps=fps, frames=frames, **kw)
+    raise ValueError(f"task {task.name!r} has no renderer (supported: locomotion and manipulation tasks)")
 
 
 def render_locomotion(task, x, out, fps: int = 30, frames: int = 120, strain_range: float = 0.3) -> Path:
@@ -102,4 +105,92 @@ def render_locomotion(task, x, out, fps: int = 30, frames: int = 120, strain_ran
         plt.close(fig)
         raise ValueError(f"unsupported output format {out.suffix!r}; use .gif, .png, .pdf or .svg")
     plt.close(fig)
+    return out
+
+
+def render_manipulation(task, x, out, fps: int = 30, frames: int = 120, env: int | None = 0, strip: int = 6) -> Path:
+    """Fingers (upper and lower, actuated, halves in two colours; mount rungs black),
+    the ellipse with an orientation mark, the target orientation (dashed), ground,
+    walls and the torque as an arc arrow.
+
+    ``.gif``: an animation of environment ``env``. ``.png`` / ``.pdf``: a strip of
+    ``strip`` frames of ``env``, or with ``env=None`` the final frame of every
+    environment.
+    """
+    import math
+
+    from matplotlib.patches import Ellipse, FancyArrowPatch
+
+    plt, LineCollection = _mpl()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    T = task.config.steps
+    every = max(1, (T - 1) // max(frames, 2))
+    ro = task.rollout(x, every=every)
+    lad = task.ladder
+    creation = lad.creation_springs()
+    a = np.array([s[0] for s in creation])
+    b = np.array([s[1] for s in creation])
+    block = np.array([s[4] for s in creation])
+    upper = block < task.upper
+    wall = task.phys.wall
+    tmax = max(float(np.abs(task.env_torque).max()), 1e-9)
+
+    def draw(ax, k, e):
+        ax.clear()
+        f = ro.fingers[k, :, :, e]
+        ax.axhspan(-1, 0, color="0.85")
+        ax.axvline(-wall, color="0.3", lw=2)
+        ax.axvline(wall, color="0.3", lw=2)
+        seg = np.stack([f[a], f[b]], axis=1)
+        colours = np.where(upper[:, None], np.array([[0.12, 0.47, 0.71, 1]]), np.array([[1.0, 0.5, 0.05, 1]]))
+        ax.add_collection(LineCollection(seg, colors=colours, linewidths=1.0))
+        ax.scatter(f[lad.fixed(), 0], f[lad.fixed(), 1], c="k", s=12, zorder=3)
+        c, th = ro.centre[k, :, e], float(ro.theta[k, e])
+        ax.add_patch(Ellipse(c, 2 * ro.a[e], 2 * ro.b[e], angle=math.degrees(th), fc="0.75", ec="k", zorder=2))
+        ax.plot([c[0], c[0] + ro.a[e] * math.cos(th)], [c[1], c[1] + ro.a[e] * math.sin(th)], "r-", lw=2, zorder=4)
+        tt = task.theta_target
+        ax.plot([c[0], c[0] + ro.a[e] * math.cos(tt)], [c[1], c[1] + ro.a[e] * math.sin(tt)], "g--", lw=1.5, zorder=4)
+        tau = float(ro.torque[k, e])
+        if abs(tau) > 0:
+            rad = 0.6 * ro.b[e]
+            span = 2.5 * abs(tau) / tmax
+            start = np.array([c[0] + rad, c[1]])
+            end = np.array([c[0] + rad * math.cos(math.copysign(span, tau)), c[1] + rad * math.sin(math.copysign(span, tau))])
+            ax.add_patch(FancyArrowPatch(start, end, connectionstyle=f"arc3,rad={0.4 * math.copysign(1, tau)}",
+                                         arrowstyle="->", mutation_scale=12, color="purple", lw=1.5, zorder=5))
+        ax.set_xlim(-wall - 0.3, wall + 0.3)
+        ax.set_ylim(-0.3, float(ro.fingers[..., 1, :].max()) + 0.5)
+        ax.set_aspect("equal")
+        ax.set_title(f"env {e}  t = {k * ro.dt:.2f} s  theta = {math.degrees(th):.0f} deg", fontsize=8)
+
+    suffix = out.suffix.lower()
+    if suffix == ".gif":
+        from matplotlib.animation import FuncAnimation, PillowWriter
+
+        fig, ax = plt.subplots(figsize=(5, 4.5))
+        e = 0 if env is None else env
+        anim = FuncAnimation(fig, lambda k: draw(ax, k, e), frames=range(ro.fingers.shape[0]))
+        tmp = out.with_name(out.name + ".tmp.gif")
+        anim.save(tmp, writer=PillowWriter(fps=fps))
+        os.replace(tmp, out)
+    elif suffix in (".png", ".pdf", ".svg"):
+        if env is None:
+            envs = list(range(ro.fingers.shape[-1]))
+            ks = [ro.fingers.shape[0] - 1] * len(envs)
+        else:
+            ks = np.linspace(0, ro.fingers.shape[0] - 1, strip).astype(int).tolist()
+            envs = [env] * len(ks)
+        fig, axes = plt.subplots(1, len(ks), figsize=(2.6 * len(ks), 2.8), squeeze=False)
+        for ax, k, e in zip(axes[0], ks, envs):
+            draw(ax, k, e)
+            ax.set_xticks([])
+            ax.set_yticks([])
+        fig.suptitle(f"{task.name}  loss = {ro.loss:.4f}", fontsize=9)
+        tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+        fig.savefig(tmp, dpi=120, bbox_inches="tight")
+        os.replace(tmp, out)
+    else:
+        raise ValueError(f"unsupported output format {out.suffix!r}; use .gif, .png, .pdf or .svg")
+    plt.close("all")
     return out

@@ -41,7 +41,7 @@ def test_no_contact_at_start_even_at_box_corners(name, rng):
 
 
 def test_losses_and_gradients_finite_for_random_designs(rng):
-    t = tasks.make("manipulation_216", n_envs=2, steps=80, checkpoint_group=0)
+    t = tasks.make("manipulation_216", n_envs=2, steps=80, vg_sub_batch=40)  # 100 designs in 3 sub-batches
     X = jnp.asarray(rng.uniform(-1, 1, (100, t.dim)), jnp.float32)
     L, G = t.batch_value_and_grad(X)
     assert np.all(np.isfinite(np.asarray(L))) and np.all(np.isfinite(np.asarray(G)))
@@ -147,3 +147,19 @@ def test_half_turn_reads_as_pi():
     ro = t.rollout(np.zeros(t.dim), every=5)
     assert np.abs(ro.theta[-1]).max() > np.pi
     assert np.all(np.abs(np.diff(ro.theta, axis=0)) < 1.0)  # no 2 pi jumps
+
+
+def test_optimisers_analysis_and_rendering_work_unchanged(tmp_path):
+    import codescape as cs
+    from codescape.render import render
+
+    t = tasks.make("manipulation_216", n_envs=2, steps=40, checkpoint_group=0)
+    res = cs.optimize(t, "gc-pfo", budget=200, seed=0, population=100)
+    assert np.isfinite(res.best_loss) and len(res.history) == 2
+    res = cs.optimize(t, "cma-es", budget=200, seed=0, population=100)
+    assert np.isfinite(res.best_loss)
+    rs = cs.analysis.sample_regions(t, n_regions=2, n_samples=12, population=100)
+    assert len(rs.rows) == 2 and rs.eigvals.shape == (2, t.dim)
+    for f in ("m.png", "m.gif"):
+        out = render(t, res.best_x, tmp_path / f, frames=6)
+        assert out.exists() and out.stat().st_size > 1000

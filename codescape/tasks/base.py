@@ -34,6 +34,9 @@ class Task:
     worst_loss: float | None = None
     #: per-device batch granularity used by the batched paths
     batch_multiple: int = 1
+    #: value-and-grad in sequential sub-batches of this many designs (0: one
+    #: batch); bounds reverse-mode memory, costs nothing extra in compute
+    vg_sub_batch: int = 0
 
     def _batch_loss(self, X):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -65,18 +68,29 @@ class Task:
 
         The fastest batched path, used by the optimisers: one jitted, sharded
         call; rows are independent, so the gradient of the summed loss is each
-        row's own gradient.
+        row's own gradient. With ``vg_sub_batch`` set, each device runs its
+        share in sequential sub-batches (``lax.map`` over value-and-grad calls,
+        not differentiated through), so memory is that of one sub-batch.
         """
         X = self._check_batch(X)
         if "_bvg" not in self.__dict__:
 
-            def vg(X):
+            def block(X):
                 def total(X):
                     losses = self._batch_loss(X)
                     return jnp.sum(losses), losses
 
                 (_, losses), grads = jax.value_and_grad(total, has_aux=True)(X)
                 return losses, grads
+
+            def vg(X):
+                sb, b = int(self.vg_sub_batch), X.shape[0]
+                if not sb or b <= sb:
+                    return block(X)
+                n = -(-b // sb)
+                Xp = jnp.concatenate([X, jnp.broadcast_to(X[:1], (n * sb - b, X.shape[1]))])
+                losses, grads = jax.lax.map(block, Xp.reshape(n, sb, X.shape[1]))
+                return losses.reshape(-1)[:b], grads.reshape(n * sb, -1)[:b]
 
             self._bvg = BatchedFn(vg, self.batch_multiple)
         return self._bvg(X)

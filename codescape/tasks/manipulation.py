@@ -65,7 +65,14 @@ SPECS = {
 
 @dataclass(frozen=True)
 class ManipulationConfig:
-    """Configuration; defaults are the paper's (T, dt, damping, 20 environments)."""
+    """Configuration; defaults are the paper's (T, dt, damping, 20 environments).
+
+    Memory of reverse mode: the state is stored every ``checkpoint_every``
+    steps (``checkpoint_group > 1`` nests a second checkpoint level), and
+    value-and-grad runs in sequential sub-batches of ``vg_sub_batch`` designs
+    per device (about 35 MB per design at the defaults), so a batch of 500 fits
+    in a few GB.
+    """
 
     steps: int = 2400
     n_envs: int = 20
@@ -82,7 +89,8 @@ class ManipulationConfig:
     clearance: float = 0.5
     kappa_max: float = 0.4
     checkpoint_every: int = 2
-    checkpoint_group: int = 32
+    checkpoint_group: int = 0
+    vg_sub_batch: int = 25
     diverged_loss: float = 100.0
     batch_multiple: int = 1
 
@@ -121,6 +129,7 @@ class ManipulationTask(Task):
         self.theta_target = spec["target"]
         self.worst_loss = float(cfg.diverged_loss)
         self.batch_multiple = int(cfg.batch_multiple)
+        self.vg_sub_batch = int(cfg.vg_sub_batch)
         self.space = self._space()
         self.keyframe_steps = np.array([(k + 1) * (cfg.steps // 2) / self.K for k in range(self.K)])
         self.torque_start = cfg.steps // 2
