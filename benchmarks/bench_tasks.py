@@ -32,7 +32,11 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def timeit(fn, X, repeat):
+def timeit(fn, X, repeat, warm=True):
+    if not warm:  # one call, compile included
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(X))
+        return time.perf_counter() - t0
     jax.block_until_ready(fn(X))
     best = float("inf")
     for _ in range(repeat):
@@ -50,6 +54,7 @@ def main():
     p.add_argument("--steps", type=int, default=None, help="override the horizon")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--no-loss", action="store_true", help="time value-and-grad only")
+    p.add_argument("--once", action="store_true", help="one call per batch, compile time included (for huge batches)")
     args = p.parse_args()
     names = args.tasks or tasks.names()
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
@@ -65,8 +70,8 @@ def main():
         repeat = 1 if heavy else args.repeat
         for b in batches:
             X = jnp.asarray(rng.uniform(-1, 1, (b, t.dim)), jnp.float32)
-            tl = float("nan") if (args.no_loss or heavy) else timeit(t.batch_loss, X, repeat)
-            tg = timeit(t.batch_value_and_grad, X, repeat)
+            tl = float("nan") if (args.no_loss or heavy) else timeit(t.batch_loss, X, repeat, warm=not args.once)
+            tg = timeit(t.batch_value_and_grad, X, repeat, warm=not args.once)
             print(f"{name:16s} {b:6d} {b / tl:10.1f} {b / tg:10.1f} {tg:10.3f} {peak_rss_mb():9.0f}", flush=True)
 
 

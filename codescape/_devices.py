@@ -48,7 +48,11 @@ class BatchedFn:
             self._jit = jax.jit(fn)
 
     def padded_size(self, b: int) -> int:
+        """Pad to a multiple of ``n_devices * multiple``, or of ``n_devices``
+        alone for batches smaller than that (no 8x work for one design)."""
         q = self.n_devices * self.multiple
+        if b < q:
+            q = self.n_devices
         return -(-b // q) * q
 
     def __call__(self, X):
