@@ -84,6 +84,9 @@ class ManipulationConfig:
     friction: float = 0.8
     buckling: float = 0.2
     buckling_passes: int = 2
+    wall: float = 6.5
+    distal_blocks: int = 4
+    object_mass: float = 20.0
     torque_scale: float = 4.0
     torque_every: int = 100
     clearance: float = 0.5
@@ -122,6 +125,8 @@ class ManipulationTask(Task):
         self.config = cfg = config or ManipulationConfig()
         if cfg.steps < 4 or cfg.n_envs < 1:
             raise ValueError("steps must be >= 4 and n_envs >= 1")
+        if cfg.wall - cfg.radius < 5.85 + 0.55:
+            raise ValueError(f"wall must be >= {5.85 + 0.55 + cfg.radius:.2f}: the box lets a finger reach |x| = 6.4")
         self.phys = cfg.physics()
         self.ladder = pbd.Ladder(spec["nb"])
         self.K = spec["keyframes"]
