@@ -26,7 +26,6 @@ def add_commands(sub):
 
 def split_sets(algo: str, sets: dict) -> tuple[dict, dict]:
     """Split ``--set`` pairs into (algorithm hyperparameters, task config)."""
-    from .. import tasks
     from . import base
 
     hp_keys = set(base.hyperparameters(algo)) - {"population", "iterations"}

@@ -49,6 +49,8 @@ __all__ = [
     "ROBOT_CELLS",
 ]
 
+_SIM = ms.MassSpringConfig  # simulator defaults live there, once
+
 #: Cells (i, j, actuated) of the paper's two robots, in creation order.
 ROBOT_CELLS = {
     "locomotion_84": [(2, 0, 0), (0, 0, 0), (0, 1, 1), (0, 2, 0), (1, 2, 0), (2, 1, 1), (2, 2, 0)],
@@ -128,15 +130,15 @@ class LocomotionConfig:
     granularity of the batched paths.
     """
 
-    steps: int = 2048
-    dt: float = 0.004
-    damping: float = 0.96
-    gravity: float = -4.8
-    ground: float = 0.1
-    contact: bool = True
-    divergence_ratio: float = 3.0
-    checkpoint_every: int = 2
-    fast_sin: bool = True
+    steps: int = _SIM.steps
+    dt: float = _SIM.dt
+    damping: float = _SIM.damping
+    gravity: float = _SIM.gravity
+    ground: float = _SIM.ground
+    contact: bool = _SIM.contact
+    divergence_ratio: float = _SIM.divergence_ratio
+    checkpoint_every: int = _SIM.checkpoint_every
+    fast_sin: bool = _SIM.fast_sin
     diverged_loss: float = 10.0
     batch_multiple: int = 8
 

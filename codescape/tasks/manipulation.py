@@ -57,6 +57,8 @@ from .space import DesignSpace
 
 __all__ = ["ManipulationConfig", "ManipulationTask", "ManipulationRollout"]
 
+_PHYS = pbd.PBDConfig  # physics defaults live there, once
+
 SPECS = {
     "manipulation_216": dict(nb=14, keyframes=4, mount_height=False, target=math.pi / 2),
     "manipulation_320": dict(nb=21, keyframes=5, mount_height=True, target=math.pi),
@@ -77,16 +79,16 @@ class ManipulationConfig:
     steps: int = 2400
     n_envs: int = 20
     env_seed: int = 0
-    dt: float = 0.004
-    damping: float = 0.98
-    gravity: float = -2.0
-    radius: float = 0.05
-    friction: float = 0.8
-    buckling: float = 0.2
-    buckling_passes: int = 2
-    wall: float = 6.5
-    distal_blocks: int = 4
-    object_mass: float = 20.0
+    dt: float = _PHYS.dt
+    damping: float = _PHYS.damping
+    gravity: float = _PHYS.gravity
+    radius: float = _PHYS.radius
+    friction: float = _PHYS.friction
+    buckling: float = _PHYS.buckling
+    buckling_passes: int = _PHYS.buckling_passes
+    wall: float = _PHYS.wall
+    distal_blocks: int = _PHYS.distal_blocks
+    object_mass: float = _PHYS.object_mass
     torque_scale: float = 4.0
     torque_every: int = 100
     clearance: float = 0.5
