@@ -43,6 +43,11 @@ ROW_COLUMNS = [
 ]
 
 
+def _row(z) -> dict:
+    """The table row of one region's results (``ROW_COLUMNS``)."""
+    return {k: int(z[k]) if k == "region" else float(z[k]) for k in ROW_COLUMNS}
+
+
 def default_samples(task) -> int:
     """The paper's N for its tasks; otherwise ``max(100, ceil(1.25 dim))`` (more samples than dimensions)."""
     return PAPER_SAMPLES.get(task.name, max(100, math.ceil(1.25 * task.dim)))
@@ -79,7 +84,7 @@ class RegionSet:
         rows, ev, ex, means = [], [], [], []
         for f in files:
             z = cio.load_npz(f)
-            rows.append({k: float(z[k]) if k != "region" else int(z[k]) for k in ROW_COLUMNS})
+            rows.append(_row(z))
             ev.append(z["eigvals"])
             ex.append(z["explained"])
             means.append(z["mean"])
@@ -245,7 +250,7 @@ def sample_regions(
     if out is not None:
         _write_rows(out, results)
     order = sorted(results)
-    rows = [{k: (int(results[r][k]) if k == "region" else float(results[r][k])) for k in ROW_COLUMNS} for r in order]
+    rows = [_row(results[r]) for r in order]
     return RegionSet(
         rows,
         np.stack([np.asarray(results[r]["eigvals"]) for r in order]),
@@ -256,8 +261,7 @@ def sample_regions(
 
 
 def _write_rows(out: Path, results: dict):
-    rows = [{k: (int(results[r][k]) if k == "region" else float(results[r][k])) for k in ROW_COLUMNS}
-            for r in sorted(results)]
+    rows = [_row(results[r]) for r in sorted(results)]
     cio.write_table(out / "regions.csv", rows, ROW_COLUMNS)
 
 

@@ -33,7 +33,6 @@ def split_sets(algo: str, sets: dict) -> tuple[dict, dict]:
 
 
 def run(args) -> int:
-    from .. import io as cio
     from .. import tasks
     from ..cli import _parse_sets
     from . import base

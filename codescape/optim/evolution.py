@@ -20,7 +20,6 @@ from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
-import optax
 from evosax.algorithms import CMA_ES, SimpleGA
 
 from .base import Algorithm, register

@@ -178,6 +178,12 @@ def make(name: str, **config) -> Task:
     return factory(cfg)
 
 
+def subconfig(config, cls):
+    """``cls(**fields of config that cls also has)``: the engine config inside a flat task config."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    return cls(**{k: v for k, v in dataclasses.asdict(config).items() if k in names})
+
+
 def _coerce(field: dataclasses.Field, value):
     """Coerce a string (from the CLI) to the field's declared type."""
     if not isinstance(value, str):

@@ -27,7 +27,6 @@ Use ``task.space.check(x)`` to reject such input eagerly instead.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -37,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import mass_spring as ms
-from .base import Task, register
+from .base import Task, register, subconfig
 from .space import DesignSpace
 
 __all__ = [
@@ -143,8 +142,7 @@ class LocomotionConfig:
     batch_multiple: int = 8
 
     def sim_config(self) -> ms.MassSpringConfig:
-        fields = {f.name for f in dataclasses.fields(ms.MassSpringConfig)}
-        return ms.MassSpringConfig(**{k: v for k, v in dataclasses.asdict(self).items() if k in fields})
+        return subconfig(self, ms.MassSpringConfig)
 
 
 class LocomotionRollout(NamedTuple):

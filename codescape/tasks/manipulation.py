@@ -41,9 +41,9 @@ non-finite loss becomes ``diverged_loss`` with zero gradient.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -52,7 +52,7 @@ import numpy as np
 
 from . import pbd
 from ._scan import checkpointed_scan
-from .base import Task, register
+from .base import Task, register, subconfig
 from .space import DesignSpace
 
 __all__ = ["ManipulationConfig", "ManipulationTask", "ManipulationRollout"]
@@ -100,8 +100,7 @@ class ManipulationConfig:
     batch_multiple: int = 1
 
     def physics(self) -> pbd.PBDConfig:
-        names = {f.name for f in dataclasses.fields(pbd.PBDConfig)}
-        return pbd.PBDConfig(**{k: v for k, v in dataclasses.asdict(self).items() if k in names})
+        return subconfig(self, pbd.PBDConfig)
 
 
 class ManipulationRollout(NamedTuple):
@@ -199,7 +198,7 @@ class ManipulationTask(Task):
 
     def initial_positions(self, parts):
         """Particle positions ``(P, 2, B)`` of the straight fingers."""
-        lad, nb = self.ladder, self.ladder.nb
+        lad = self.ladder
         l0, w, d, clr = parts["l0"], parts["w"], parts["d"], parts["clearance"]
         W = jnp.concatenate([w[:, :1], w], axis=1)  # rung widths (2, nb + 1, B)
         depth = jnp.concatenate([jnp.zeros_like(l0[:, :1]), jnp.cumsum(l0, axis=1)], axis=1)
@@ -277,26 +276,25 @@ class ManipulationTask(Task):
         if x.shape != (self.dim,):
             raise ValueError(f"{self.name}: design must have shape ({self.dim},); got {x.shape}")
         scene, state, _ = self.scene_and_state(x[None])
-        step = jax.jit(self._step(scene))
-        frames_x, frames_c, frames_th, frames_tau = [state.x], [state.obj.c], [state.obj.theta], [jnp.zeros_like(state.obj.theta)]
+        step = self._step(scene)
 
-        @jax.jit
-        def run(s, t0):
-            def body(s, i):
-                return step(s, t0 + i), None
-            return jax.lax.scan(body, s, jnp.arange(every))[0]
+        @partial(jax.jit, static_argnums=2)
+        def run(s, t0, n):
+            return jax.lax.fori_loop(0, n, lambda i, s: step(s, t0 + i), s)
 
-        t = 0
-        n_trans = self.config.steps - 1
+        def torque(t):  # the torque acting at a frame's step
+            return pbd.torque_at(scene.torque, t, self.torque_start, self.config.torque_every)
+
+        frames_x, frames_c, frames_th, frames_tau = [state.x], [state.obj.c], [state.obj.theta], [torque(0)]
+        t, n_trans = 0, self.config.steps - 1
         while t < n_trans:
             n = min(every, n_trans - t)
-            state = run(state, t) if n == every else jax.lax.fori_loop(0, n, lambda i, s: step(s, t + i), state)
+            state = run(state, t, n)
             t += n
             frames_x.append(state.x)
             frames_c.append(state.obj.c)
             frames_th.append(state.obj.theta)
-            seg = min(max((t - self.torque_start) // self.config.torque_every, 0), self.env_torque.shape[0] - 1)
-            frames_tau.append(jnp.asarray(self.env_torque[seg] if t >= self.torque_start else np.zeros(self.config.n_envs)))
+            frames_tau.append(torque(t))
         loss = float(jnp.mean(self.env_losses(scene, state)))
         return ManipulationRollout(
             np.asarray(jnp.stack(frames_x)), np.asarray(jnp.stack(frames_c)), np.asarray(jnp.stack(frames_th)),

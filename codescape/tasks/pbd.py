@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Ladder", "PBDConfig", "Scene", "ObjectState", "PBDState", "ellipse_sdf", "support_point", "step"]
+__all__ = ["Ladder", "PBDConfig", "Scene", "ObjectState", "PBDState", "ellipse_sdf", "support_point", "step", "torque_at"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -285,6 +285,13 @@ def rest_lengths(scene: Scene, kappa):
     return scene.rest * factors
 
 
+def torque_at(table, t, start: int, every: int):
+    """Torque ``(N,)`` on the object at step ``t``: zero before ``start``, then the
+    row of ``table`` ``(n_seg, N)`` for the current ``every``-step segment (the last held)."""
+    seg = jnp.clip((jnp.asarray(t) - start) // every, 0, table.shape[0] - 1)
+    return jnp.where(jnp.asarray(t) >= start, jax.lax.dynamic_index_in_dim(table, seg, keepdims=False), 0.0)
+
+
 def step(ladder: Ladder, cfg: PBDConfig, scene: Scene, state: PBDState, t, *, keyframe_steps, upper,
          torque_start, torque_every) -> PBDState:
     """One explicit step plus one PBD projection; ``t`` is the integer step index."""
@@ -313,8 +320,7 @@ def step(ladder: Ladder, cfg: PBDConfig, scene: Scene, state: PBDState, t, *, ke
     # ---- object prediction
     M = cfg.object_mass
     inertia = M * (scene.a**2 + scene.b**2) / 4
-    seg = jnp.clip((jnp.asarray(t) - torque_start) // torque_every, 0, scene.torque.shape[0] - 1)
-    tau = jnp.where(t >= torque_start, jax.lax.dynamic_index_in_dim(scene.torque, seg, keepdims=False), 0.0)
+    tau = torque_at(scene.torque, t, torque_start, torque_every)
     ov = cfg.damping * o.v + dt * jnp.asarray([0.0, cfg.gravity], dtype)[:, None]
     oom = cfg.damping * o.omega + dt * tau / inertia
     c = o.c + dt * ov
