@@ -1,0 +1,47 @@
+"""Write ``tests/data/golden.npz``: losses and gradients of fixed designs of every
+registered task (short horizons, float32 and float64), the reference that
+``tests/test_golden.py`` holds the code to. Rerun only when the numerics are meant
+to change, and say so in the commit.
+
+    python tests/make_golden.py
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from golden_cases import CASES, designs  # noqa: E402
+
+from codescape import tasks  # noqa: E402
+
+
+def compute(name: str, dtype: str) -> dict[str, np.ndarray]:
+    task = tasks.make(name, **CASES[name])
+    X = jnp.asarray(designs(task.dim), dtype)
+    L, G = task.batch_value_and_grad(X)
+    Lb = task.batch_loss(X)
+    return {"loss": np.asarray(L), "grad": np.asarray(G), "batch_loss": np.asarray(Lb)}
+
+
+def main():
+    out = {}
+    for name in sorted(CASES):
+        for dtype in ("float32", "float64"):
+            with jax.enable_x64(dtype == "float64"):
+                for k, v in compute(name, dtype).items():
+                    out[f"{name}/{dtype}/{k}"] = v
+    out["jax_version"] = np.asarray(jax.__version__)
+    path = Path(__file__).parent / "data" / "golden.npz"
+    np.savez(path, **out)
+    print(f"wrote {path} ({len(out)} arrays, jax {jax.__version__})")
+
+
+if __name__ == "__main__":
+    main()

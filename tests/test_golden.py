@@ -1,0 +1,31 @@
+"""Numerics held fixed: every task's losses and gradients at fixed designs equal the
+stored reference (``tests/data/golden.npz``, written by ``tests/make_golden.py``).
+
+With the jax version the reference was made with, they must be bit-identical; with
+another version (other compiled kernels), equal to float round-off over the short
+horizon.
+"""
+
+import jax
+import numpy as np
+import pytest
+
+from golden_cases import CASES
+from make_golden import compute
+
+GOLDEN = np.load(__import__("pathlib").Path(__file__).parent / "data" / "golden.npz")
+SAME_JAX = str(GOLDEN["jax_version"]) == jax.__version__
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_numerics_unchanged(name, dtype):
+    with jax.enable_x64(dtype == "float64"):
+        got = compute(name, dtype)
+    for k, v in got.items():
+        want = GOLDEN[f"{name}/{dtype}/{k}"]
+        if SAME_JAX:
+            np.testing.assert_array_equal(v, want, err_msg=f"{name}/{dtype}/{k}")
+        else:  # pragma: no cover - another jax
+            tol = 1e-9 if dtype == "float64" else 1e-3
+            np.testing.assert_allclose(v, want, rtol=tol, atol=tol * np.abs(want).max(), err_msg=f"{name}/{dtype}/{k}")
