@@ -1,7 +1,14 @@
-"""codescape: robot co-design research (Vaish & Brock, RA-L 2026, and beyond)."""
+"""codescape: robot co-design research (Vaish & Brock, RA-L 2026, and beyond).
 
-from . import analysis, io, optim, tasks
+The layers, bottom up (``docs/architecture.md``): :mod:`codescape.physics`
+(engines) -> :mod:`codescape.tasks` (design spaces, losses, registry) ->
+:mod:`codescape.optim` (algorithms and the run loop) -> :mod:`codescape.runs`
+(run directories) -> :mod:`codescape.analysis` (landscape structure) ->
+:mod:`codescape.cli` (the ``codescape`` command).
+"""
+
+from . import analysis, io, optim, physics, runs, tasks
 from .optim import optimize
 
 __version__ = "0.1.0"
-__all__ = ["tasks", "optim", "analysis", "io", "optimize", "__version__"]
+__all__ = ["physics", "tasks", "optim", "runs", "analysis", "io", "optimize", "__version__"]

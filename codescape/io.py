@@ -23,6 +23,7 @@ __all__ = [
     "read_table",
     "load_design",
     "versions",
+    "jsonable",
 ]
 
 
@@ -47,7 +48,8 @@ def atomic_write(path, data: bytes) -> Path:
     return path
 
 
-def _jsonable(o):
+def jsonable(o):
+    """The JSON form of numpy values and paths (``json.dumps(default=jsonable)``)."""
     if isinstance(o, (np.integer,)):
         return int(o)
     if isinstance(o, (np.floating,)):
@@ -62,7 +64,7 @@ def _jsonable(o):
 
 
 def save_json(path, obj) -> Path:
-    return atomic_write(path, (json.dumps(obj, indent=2, default=_jsonable, sort_keys=False) + "\n").encode())
+    return atomic_write(path, (json.dumps(obj, indent=2, default=jsonable, sort_keys=False) + "\n").encode())
 
 
 def load_json(path):

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-__all__ = ["render", "render_locomotion", "render_manipulation"]
+from .tasks.locomotion import LocomotionRollout
+from .tasks.manipulation import ManipulationRollout
+
+__all__ = ["render", "register_renderer", "render_locomotion", "render_manipulation"]
 
 
 def _mpl():
@@ -21,38 +25,66 @@ def _mpl():
     return plt, LineCollection
 
 
+#: rollout type -> renderer ``fn(rollout, out, fps=...) -> Path``; see :func:`register_renderer`
+_RENDERERS: dict[type, Callable] = {}
+
+
+def register_renderer(rollout_type: type):
+    """Register ``fn(rollout, out, fps=30, **kw) -> Path`` for rollouts of ``rollout_type``."""
+
+    def deco(fn):
+        _RENDERERS[rollout_type] = fn
+        return fn
+
+    return deco
+
+
 def render(task, x, out, fps: int = 30, frames: int = 120, **kw) -> Path:
     """Render design ``x`` (normalised, shape ``(dim,)``) of ``task`` to ``out``.
 
-    The suffix picks the format: ``.gif`` (animation) or ``.png`` / ``.pdf``
-    (a still of the last frame with the whole reference path).
+    The task's rollout (about ``frames`` frames) picks the renderer by its type.
+    The suffix picks the format: ``.gif`` (animation) or ``.png`` / ``.pdf`` /
+    ``.svg`` (a still).
     """
-    from .tasks.locomotion import LocomotionTask
-    from .tasks.manipulation import ManipulationTask
+    suffix = Path(out).suffix.lower()
+    if suffix not in (".gif", ".png", ".pdf", ".svg"):
+        raise ValueError(f"unsupported output format {suffix!r}; use .gif, .png, .pdf or .svg")
+    try:
+        ro = task.rollout(x, frames=frames)
+    except NotImplementedError:
+        raise ValueError(f"task {task.name!r} has no rollout to render") from None
+    fn = _RENDERERS.get(type(ro))
+    if fn is None:
+        raise ValueError(f"no renderer for {type(ro).__name__}; registered: {', '.join(t.__name__ for t in _RENDERERS)}")
+    return fn(ro, out, fps=fps, **kw)
 
-    if isinstance(task, LocomotionTask):
-        return render_locomotion(task, x, out, fps=fps, frames=frames, **kw)
-    if isinstance(task, ManipulationTask):
-        return render_manipulation(task, x, out, fps=fps, frames=frames, **kw)
-    raise ValueError(f"task {task.name!r} has no renderer (supported: locomotion and manipulation tasks)")
+
+def _save_anim(fig, draw, frame_ids, out: Path, fps: int):
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    anim = FuncAnimation(fig, draw, frames=frame_ids, blit=False)
+    tmp = out.with_name(out.name + ".tmp.gif")
+    anim.save(tmp, writer=PillowWriter(fps=fps))
+    os.replace(tmp, out)
 
 
-def render_locomotion(task, x, out, fps: int = 30, frames: int = 120, strain_range: float = 0.3) -> Path:
+def _save_still(fig, out: Path, dpi: int):
+    tmp = out.with_name(out.stem + ".tmp" + out.suffix)
+    fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
+    os.replace(tmp, out)
+
+
+@register_renderer(LocomotionRollout)
+def render_locomotion(ro: LocomotionRollout, out, fps: int = 30, strain_range: float = 0.3) -> Path:
     """Springs coloured by strain (actuators drawn thick), masses, ground, and the
-    reference mass (node 0) with its path."""
+    reference mass (node 0) with its path. A still shows the last frame."""
     plt, LineCollection = _mpl()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    ro = task.rollout(x)
-    robot = task.robot  # creation order (rollout positions are per node, order-free)
-    pos = ro.positions  # (T, N, 2)
+    pos = ro.positions  # (F, N, 2)
     T = pos.shape[0]
-    l0 = np.asarray(ro.design.l0)[:, 0]
-    # design.l0 is in simulation order; map back to creation order for display.
-    inv = np.empty_like(task._perm)
-    inv[task._perm] = np.arange(len(task._perm))
-    l0 = l0[inv]
-    act = robot.actuated
+    a, b = ro.springs[:, 0], ro.springs[:, 1]
+    l0, act, ground = ro.rest_length, ro.actuated, ro.ground
     ref = pos[:, 0]
 
     lo = pos.reshape(-1, 2).min(0)
@@ -60,10 +92,10 @@ def render_locomotion(task, x, out, fps: int = 30, frames: int = 120, strain_ran
     pad = 0.1
     fig, ax = plt.subplots(figsize=(max(4.0, 2.5 * (hi[0] - lo[0] + 2 * pad) / max(hi[1] - lo[1] + 2 * pad, 0.3)), 3.2))
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(task.sim.ground - 0.05, max(hi[1] + pad, task.sim.ground + 0.4))
+    ax.set_ylim(ground - 0.05, max(hi[1] + pad, ground + 0.4))
     ax.set_aspect("equal")
-    ax.axhspan(task.sim.ground - 1, task.sim.ground, color="0.85", zorder=0)
-    ax.axhline(task.sim.ground, color="0.3", lw=1)
+    ax.axhspan(ground - 1, ground, color="0.85", zorder=0)
+    ax.axhline(ground, color="0.3", lw=1)
     cmap = plt.get_cmap("coolwarm")
     lc = LineCollection([], cmap=cmap, linewidths=np.where(act, 3.5, 1.2), zorder=2)
     lc.set_clim(-strain_range, strain_range)
@@ -76,7 +108,7 @@ def render_locomotion(task, x, out, fps: int = 30, frames: int = 120, strain_ran
 
     def draw(t):
         p = pos[t]
-        seg = np.stack([p[robot.a], p[robot.b]], axis=1)
+        seg = np.stack([p[a], p[b]], axis=1)
         length = np.linalg.norm(seg[:, 0] - seg[:, 1], axis=1)
         lc.set_segments(seg)
         lc.set_array((length - l0) / l0)
@@ -84,31 +116,20 @@ def render_locomotion(task, x, out, fps: int = 30, frames: int = 120, strain_ran
         path.set_data(ref[: t + 1, 0], ref[: t + 1, 1])
         refdot.set_offsets(p[:1])
         state = "DIVERGED  " if ro.diverged else ""
-        title.set_text(f"{task.name}  {state}t = {t * ro.dt:.2f} s  x_ref = {p[0, 0]:.3f}  loss = {ro.loss:.4f}")
+        title.set_text(f"{ro.name}  {state}t = {ro.times[t]:.2f} s  x_ref = {p[0, 0]:.3f}  loss = {ro.loss:.4f}")
         return lc, masses, path, refdot, title
 
-    suffix = out.suffix.lower()
-    if suffix == ".gif":
-        from matplotlib.animation import FuncAnimation, PillowWriter
-
-        idx = np.unique(np.linspace(0, T - 1, max(2, frames)).astype(int))
-        anim = FuncAnimation(fig, draw, frames=idx, blit=False)
-        tmp = out.with_name(out.name + ".tmp.gif")
-        anim.save(tmp, writer=PillowWriter(fps=fps))
-        os.replace(tmp, out)
-    elif suffix in (".png", ".pdf", ".svg"):
-        draw(T - 1)
-        tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-        fig.savefig(tmp, dpi=150, bbox_inches="tight")
-        os.replace(tmp, out)
+    if out.suffix.lower() == ".gif":
+        _save_anim(fig, draw, range(T), out, fps)
     else:
-        plt.close(fig)
-        raise ValueError(f"unsupported output format {out.suffix!r}; use .gif, .png, .pdf or .svg")
+        draw(T - 1)
+        _save_still(fig, out, 150)
     plt.close(fig)
     return out
 
 
-def render_manipulation(task, x, out, fps: int = 30, frames: int = 120, env: int | None = 0, strip: int = 6) -> Path:
+@register_renderer(ManipulationRollout)
+def render_manipulation(ro: ManipulationRollout, out, fps: int = 30, env: int | None = 0, strip: int = 6) -> Path:
     """Fingers (upper and lower, actuated, halves in two colours; mount rungs black),
     the ellipse with an orientation mark, the target orientation (dashed), ground,
     walls and the torque as an arc arrow.
@@ -124,17 +145,9 @@ def render_manipulation(task, x, out, fps: int = 30, frames: int = 120, env: int
     plt, LineCollection = _mpl()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    T = task.config.steps
-    every = max(1, (T - 1) // max(frames, 2))
-    ro = task.rollout(x, every=every)
-    lad = task.ladder
-    creation = lad.creation_springs()
-    a = np.array([s[0] for s in creation])
-    b = np.array([s[1] for s in creation])
-    block = np.array([s[4] for s in creation])
-    upper = block < task.upper
-    wall = task.phys.wall
-    tmax = max(float(np.abs(task.env_torque).max()), 1e-9)
+    a, b = ro.springs[:, 0], ro.springs[:, 1]
+    upper, wall = ro.upper, ro.wall
+    tmax = max(ro.torque_max, 1e-9)
 
     def draw(ax, k, e):
         ax.clear()
@@ -145,11 +158,11 @@ def render_manipulation(task, x, out, fps: int = 30, frames: int = 120, env: int
         seg = np.stack([f[a], f[b]], axis=1)
         colours = np.where(upper[:, None], np.array([[0.12, 0.47, 0.71, 1]]), np.array([[1.0, 0.5, 0.05, 1]]))
         ax.add_collection(LineCollection(seg, colors=colours, linewidths=1.0))
-        ax.scatter(f[lad.fixed(), 0], f[lad.fixed(), 1], c="k", s=12, zorder=3)
+        ax.scatter(f[ro.fixed, 0], f[ro.fixed, 1], c="k", s=12, zorder=3)
         c, th = ro.centre[k, :, e], float(ro.theta[k, e])
         ax.add_patch(Ellipse(c, 2 * ro.a[e], 2 * ro.b[e], angle=math.degrees(th), fc="0.75", ec="k", zorder=2))
         ax.plot([c[0], c[0] + ro.a[e] * math.cos(th)], [c[1], c[1] + ro.a[e] * math.sin(th)], "r-", lw=2, zorder=4)
-        tt = task.theta_target
+        tt = ro.theta_target
         ax.plot([c[0], c[0] + ro.a[e] * math.cos(tt)], [c[1], c[1] + ro.a[e] * math.sin(tt)], "g--", lw=1.5, zorder=4)
         tau = float(ro.torque[k, e])
         if abs(tau) > 0:
@@ -162,18 +175,13 @@ def render_manipulation(task, x, out, fps: int = 30, frames: int = 120, env: int
         ax.set_xlim(-wall - 0.3, wall + 0.3)
         ax.set_ylim(-0.3, float(ro.fingers[..., 1, :].max()) + 0.5)
         ax.set_aspect("equal")
-        ax.set_title(f"env {e}  t = {k * ro.dt:.2f} s  theta = {math.degrees(th):.0f} deg", fontsize=8)
+        ax.set_title(f"env {e}  t = {ro.times[k]:.2f} s  theta = {math.degrees(th):.0f} deg", fontsize=8)
 
     suffix = out.suffix.lower()
     if suffix == ".gif":
-        from matplotlib.animation import FuncAnimation, PillowWriter
-
         fig, ax = plt.subplots(figsize=(5, 4.5))
         e = 0 if env is None else env
-        anim = FuncAnimation(fig, lambda k: draw(ax, k, e), frames=range(ro.fingers.shape[0]))
-        tmp = out.with_name(out.name + ".tmp.gif")
-        anim.save(tmp, writer=PillowWriter(fps=fps))
-        os.replace(tmp, out)
+        _save_anim(fig, lambda k: draw(ax, k, e), range(ro.fingers.shape[0]), out, fps)
     elif suffix in (".png", ".pdf", ".svg"):
         if env is None:
             envs = list(range(ro.fingers.shape[-1]))
@@ -186,11 +194,7 @@ def render_manipulation(task, x, out, fps: int = 30, frames: int = 120, env: int
             draw(ax, k, e)
             ax.set_xticks([])
             ax.set_yticks([])
-        fig.suptitle(f"{task.name}  loss = {ro.loss:.4f}", fontsize=9)
-        tmp = out.with_name(out.stem + ".tmp" + out.suffix)
-        fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.replace(tmp, out)
-    else:
-        raise ValueError(f"unsupported output format {out.suffix!r}; use .gif, .png, .pdf or .svg")
+        fig.suptitle(f"{ro.name}  loss = {ro.loss:.4f}", fontsize=9)
+        _save_still(fig, out, 120)
     plt.close("all")
     return out

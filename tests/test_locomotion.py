@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from codescape import tasks
-from codescape.tasks import mass_spring as ms
+from codescape.physics import mass_spring as ms
 from codescape.tasks.locomotion import ROBOT_CELLS, lattice_robot
 
 from conftest import TOL, assert_close, assert_grad_close
@@ -91,8 +91,8 @@ def test_ground_contact_happens_and_no_penetration(rng):
     for _ in range(4):
         ro = t.rollout(rng.uniform(-1, 1, t.dim))
         y = ro.positions[..., 1]
-        assert y.min() >= t.sim.ground - 1e-6
-        assert np.any(np.abs(y - t.sim.ground) < 1e-6)  # masses do rest on the ground
+        assert y.min() >= t.config.physics.ground - 1e-6
+        assert np.any(np.abs(y - t.config.physics.ground) < 1e-6)  # masses do rest on the ground
 
 
 def _energy(robot, x, v, l0, k, eps=1e-4):
@@ -107,12 +107,12 @@ def _energy(robot, x, v, l0, k, eps=1e-4):
 
 def test_free_springs_conserve_energy(x64):
     robot = lattice_robot(ROBOT_CELLS["locomotion_84"])
-    robot = ms.Robot(robot.points, robot.a, robot.b, robot.rest_length, robot.stiffness,
+    robot = ms.Model(robot.points, robot.a, robot.b, robot.rest_length, robot.stiffness,
                      np.zeros_like(robot.actuated), robot.mass)
-    cfg = ms.MassSpringConfig(dt=2e-5, steps=1001, damping=1.0, gravity=0.0, contact=False)
+    cfg = ms.Config(dt=2e-5, damping=1.0, gravity=0.0, contact=False)
     S = robot.n_springs
     scale = np.linspace(0.85, 1.15, S)[:, None]  # pre-strained: rest lengths differ from the lattice
-    design = ms.Design(jnp.asarray(robot.rest_length[:, None] * scale), jnp.full((S, 1), 3e4),
+    design = ms.Params(jnp.asarray(robot.rest_length[:, None] * scale), jnp.full((S, 1), 3e4),
                        jnp.zeros((0, 1)), jnp.zeros((0, 1)), jnp.zeros((0, 1)))
     state = ms.init(robot, 1, jnp.float64)
     e0 = float(_energy(robot, state.x, state.v, design.l0, design.k)[0])
@@ -182,8 +182,8 @@ def test_divergence_is_finite_worst_with_zero_gradient():
     assert t.worst_loss == 10.0
     np.testing.assert_array_equal(grads, 0.0)
     # the state froze at the first over-stretched spring, long before overflow
-    design, _ = t.design(X)
-    final = ms.simulate(t._sim_robot, t.sim, design)
+    params, _ = t.to_params(X)
+    final = ms.simulate(t.model, t.config.physics, params, t.config.steps - 1)
     assert np.all(np.asarray(final.diverged))
     assert np.all(np.isfinite(np.asarray(final.x))) and np.abs(np.asarray(final.x)).max() < 10
 

@@ -8,11 +8,16 @@ import numpy as np
 import pytest
 
 from codescape import tasks
-from codescape.tasks import pbd
+from codescape.physics import ladder
 
 from conftest import TOL
 
-sdf_t = jax.vmap(pbd.ellipse_sdf, in_axes=(0, 0, 0, None, None))
+def _frames(t, every):
+    """The frame count that records every ``every`` steps."""
+    return (t.config.steps - 1) // every
+
+
+sdf_t = jax.vmap(ladder.ellipse_sdf, in_axes=(0, 0, 0, None, None))
 
 
 @pytest.mark.parametrize("name, dim, morph, ctrl, nb", [("manipulation_216", 216, 200, 16, 14),
@@ -30,12 +35,12 @@ def test_no_contact_at_start_even_at_box_corners(name, rng):
     t = tasks.make(name, n_envs=20, steps=10)
     X = np.sign(rng.uniform(-1, 1, (64, t.dim)))
     X = np.concatenate([X, -np.ones((1, t.dim)), np.ones((1, t.dim))])
-    scene, state, _ = t.scene_and_state(jnp.asarray(X, jnp.float32))
-    d, _ = pbd.ellipse_sdf(state.x, state.obj.c, state.obj.theta, scene.a, scene.b)
-    r = t.phys.radius
+    scene, state, _ = t.to_params(jnp.asarray(X, jnp.float32))
+    d, _ = ladder.ellipse_sdf(state.x, state.obj.c, state.obj.theta, scene.a, scene.b)
+    r = t.config.physics.radius
     assert float(d.min()) > r
     assert float(state.x[:, 1].min()) > r
-    assert float(jnp.abs(state.x[:, 0]).max()) < t.phys.wall - r
+    assert float(jnp.abs(state.x[:, 0]).max()) < t.config.physics.wall - r
     # the object rests on the ground
     np.testing.assert_allclose(np.asarray(state.obj.c[1]), np.asarray(scene.b), rtol=1e-6)
 
@@ -82,18 +87,18 @@ def test_projection_keeps_particles_out_and_blocks_positive(curl_task, rng):
     t = curl_task
     ctrl = np.flatnonzero(t.space.control)
     for x in (np.where(t.space.control, 1.0, 0.0), rng.uniform(-1, 1, t.dim)):
-        ro = t.rollout(x, every=10)
+        ro = t.rollout(x, frames=_frames(t, 10))
         d, _ = sdf_t(jnp.asarray(ro.fingers), jnp.asarray(ro.centre), jnp.asarray(ro.theta),
                      jnp.asarray(ro.a), jnp.asarray(ro.b))
-        assert float(d.min()) > t.phys.radius - 2e-3  # never inside the object, at most 2e-3 into the radius
-        assert ro.fingers[..., 1, :].min() >= t.phys.radius - 1e-6
+        assert float(d.min()) > t.config.physics.radius - 2e-3  # never inside the object, at most 2e-3 into the radius
+        assert ro.fingers[..., 1, :].min() >= t.config.physics.radius - 1e-6
         area = _areas(t, ro.fingers)
         assert np.all(area / area[:1] > 0.1)
     assert len(ctrl) == 16
 
 
 def test_object_at_rest_stays_at_rest(curl_task):
-    ro = curl_task.rollout(np.zeros(curl_task.dim), every=100)
+    ro = curl_task.rollout(np.zeros(curl_task.dim), frames=_frames(curl_task, 100))
     np.testing.assert_allclose(ro.centre, np.broadcast_to(ro.centre[:1], ro.centre.shape), atol=1e-6)
     np.testing.assert_allclose(ro.theta, 0.0, atol=1e-6)
 
@@ -102,7 +107,7 @@ def test_left_finger_curl_turns_object_clockwise(curl_task):
     t = curl_task
     x = np.zeros(t.dim)
     x[np.flatnonzero(t.space.control)[:8]] = 1.0  # left finger, both halves, curled in
-    ro = t.rollout(x, every=100)
+    ro = t.rollout(x, frames=_frames(t, 100))
     # its tip sweeps up the object's left side: the left end rises, theta < 0 (clockwise)
     assert np.all(ro.theta[-1] < -0.1)
 
@@ -111,11 +116,11 @@ def test_left_finger_curl_turns_object_clockwise(curl_task):
 def test_stiffness_within_stability_bound(name):
     t = tasks.make(name, n_envs=1, steps=10)
     k_max = t.space.upper[t.space.names.index("f0.k[1:side0]")]
-    assert k_max * t.phys.dt**2 / 1.0 < 0.5  # every spring alone: k dt^2 / m well below 1
+    assert k_max * t.config.physics.dt**2 / 1.0 < 0.5  # every spring alone: k dt^2 / m well below 1
     # the whole ladder at the stiffest corner: omega_max^2 dt^2 < 4 (explicit Euler limit)
     X = jnp.asarray(np.where(t.space.morphology, 1.0, 0.0)[None], jnp.float32).at[0].set(
         jnp.where(jnp.asarray(["k[" in n for n in t.space.names]), 1.0, -1.0))
-    scene, state, _ = t.scene_and_state(X)
+    scene, state, _ = t.to_params(X)
     a, b = t.ladder.sim_endpoints()
     x0 = np.asarray(state.x[..., 0], np.float64)
     k = np.asarray(scene.k[:, 0], np.float64)
@@ -129,13 +134,13 @@ def test_stiffness_within_stability_bound(name):
             K[2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += sg * blk
     free = np.repeat(~t.ladder.fixed(), 2)
     lam = np.linalg.eigvalsh(K[np.ix_(free, free)]).max()
-    assert lam * t.phys.dt**2 < 4.0
+    assert lam * t.config.physics.dt**2 < 4.0
 
 
 def test_half_turn_reads_as_pi():
     for name, target in (("manipulation_216", np.pi / 2), ("manipulation_320", np.pi)):
         t = tasks.make(name, n_envs=1, steps=10)
-        scene, state, _ = t.scene_and_state(jnp.zeros((1, t.dim)))
+        scene, state, _ = t.to_params(jnp.zeros((1, t.dim)))
         for theta in (np.pi, -np.pi, 2 * np.pi):
             obj = dataclasses.replace(state.obj, theta=jnp.full_like(state.obj.theta, theta))
             s = dataclasses.replace(state, obj=obj)
@@ -144,7 +149,7 @@ def test_half_turn_reads_as_pi():
             assert got == pytest.approx((target - theta) ** 2, rel=1e-5, abs=1e-4)
     # and the simulated angle is integrated, never wrapped: a spun-up object passes pi
     t = tasks.make("manipulation_320", n_envs=4, steps=600, torque_scale=60.0, torque_every=1000)
-    ro = t.rollout(np.zeros(t.dim), every=5)
+    ro = t.rollout(np.zeros(t.dim), frames=_frames(t, 5))
     assert np.abs(ro.theta[-1]).max() > np.pi
     assert np.all(np.abs(np.diff(ro.theta, axis=0)) < 1.0)  # no 2 pi jumps
 

@@ -186,7 +186,7 @@ def plot_all(dirs, out, bins: int = 10, grid: int = 50, span: float = 1.0, slice
     if slices:
         for label, rs in sets.items():
             cfg = rs.config
-            task = tasks.make(cfg["task"], **(cfg["task_config"] or {}))
+            task = tasks.from_record(cfg["task"], cfg["task_config"])
             region = int(np.nanargmax(rs.column("quality")))
             mc, eig = _region_panels(task, rs, region)
             stem = label.replace(" ", "_").replace("(", "").replace(")", "")

@@ -19,7 +19,6 @@ with the same ``out`` resumes where it stopped.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -30,12 +29,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import io as cio
+from ..config import to_dict
+from ..runs import RunDir
 from .structure import contributions, effective_dimensionality, explained_variance, gradient_covariance, spectrum
 
 __all__ = ["RegionSet", "sample_regions", "sample_region", "region_points", "slice_2d", "default_samples", "ROW_COLUMNS"]
-
-#: N per task in the paper
-PAPER_SAMPLES = {"locomotion_84": 100, "locomotion_155": 200, "manipulation_216": 250, "manipulation_320": 350}
 
 ROW_COLUMNS = [
     "region", "quality", "best_loss", "mean_loss", "effective_dimensionality",
@@ -49,8 +47,9 @@ def _row(z) -> dict:
 
 
 def default_samples(task) -> int:
-    """The paper's N for its tasks; otherwise ``max(100, ceil(1.25 dim))`` (more samples than dimensions)."""
-    return PAPER_SAMPLES.get(task.name, max(100, math.ceil(1.25 * task.dim)))
+    """The task's N per region (``task.region_samples``: the paper's for its tasks;
+    otherwise ``max(100, ceil(1.25 dim))``, more samples than dimensions)."""
+    return task.region_samples
 
 
 @dataclass
@@ -148,7 +147,7 @@ def sample_regions(
     task,
     n_regions: int = 1000,
     n_samples: int | None = None,
-    sigma: float = 0.2,
+    sigma: float | None = None,
     seed: int = 0,
     out=None,
     population: int | None = None,
@@ -162,7 +161,8 @@ def sample_regions(
       task: any task.
       n_regions: regions (= PFO iterations); the paper uses 1,000.
       n_samples: points per region (default :func:`default_samples`).
-      sigma: the sampling standard deviation in box units (paper: 0.2).
+      sigma: the sampling standard deviation in box units (default the task's
+        ``info.region_sigma``; paper: 0.2).
       seed: seeds the PFO run and every region's samples.
       out: directory for resumable results.
       population: PFO candidates per iteration (default: the task's default).
@@ -170,8 +170,9 @@ def sample_regions(
       progress: print progress and an ETA to stderr.
       stop_after: stop (raise KeyboardInterrupt) after this many new regions.
     """
-    from ..optim.loop import default_population, optimize
+    from ..optim.loop import optimize
 
+    sigma = float(task.info.region_sigma if sigma is None else sigma)
     if n_regions < 1:
         raise ValueError(f"n_regions must be >= 1, got {n_regions}")
     if not sigma > 0:
@@ -179,11 +180,11 @@ def sample_regions(
     n_samples = int(n_samples or default_samples(task))
     if n_samples < 2:
         raise ValueError(f"n_samples must be >= 2, got {n_samples}")
-    population = int(population or default_population(task))
+    population = int(population or task.info.population)
     pfo_hparams = dict(pfo_hparams or {})
     record = {
         "task": task.name,
-        "task_config": _asdict(task.config),
+        "task_config": to_dict(task.config),
         "n_regions": int(n_regions),
         "n_samples": n_samples,
         "sigma": float(sigma),
@@ -193,13 +194,10 @@ def sample_regions(
         "versions": cio.versions(),
     }
     out = Path(out) if out is not None else None
-    if out is not None and (out / "config.json").exists():
-        old = cio.load_json(out / "config.json")
-        for k in ("task", "task_config", "n_regions", "n_samples", "sigma", "seed", "population", "pfo_hparams"):
-            if old[k] != record[k]:
-                raise ValueError(f"{out} holds an analysis with {k}={old[k]!r}; this one has {record[k]!r}")
     if out is not None:
-        cio.save_json(out / "config.json", record)
+        run = RunDir(out)
+        run.check_record(record)
+        run.write_record(record)
 
     # 1. the PFO trajectory: the best design of every iteration
     means_file = out / "means.npz" if out is not None else None
@@ -263,12 +261,6 @@ def sample_regions(
 def _write_rows(out: Path, results: dict):
     rows = [_row(results[r]) for r in sorted(results)]
     cio.write_table(out / "regions.csv", rows, ROW_COLUMNS)
-
-
-def _asdict(cfg):
-    import dataclasses
-
-    return dataclasses.asdict(cfg) if dataclasses.is_dataclass(cfg) else None
 
 
 def slice_2d(task, center, u, v, n: int = 50, span: float = 1.0, offsets=None):

@@ -25,6 +25,8 @@ from typing import Any, ClassVar
 import jax
 import jax.numpy as jnp
 
+from ..config import coerce
+
 __all__ = ["Algorithm", "register", "make", "names", "hyperparameters", "jitted", "sanitize"]
 
 BOUNDS = ("clip", "evaluate-clipped")
@@ -151,6 +153,4 @@ def make(name: str, **hparams) -> Algorithm:
     unknown = sorted(set(hparams) - set(fields))
     if unknown:
         raise ValueError(f"unknown hyperparameter(s) {unknown} for {name}; valid: {', '.join(fields)}")
-    from ..tasks.base import _coerce
-
-    return cls(**{k: _coerce(fields[k], v) for k, v in hparams.items()})
+    return cls(**{k: coerce(fields[k], v) for k, v in hparams.items()})

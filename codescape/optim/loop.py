@@ -11,9 +11,11 @@ start, with a fresh key, when the best loss of the current start has not
 improved for ``patience`` (10) iterations or after ``max_restart_iterations``
 (250), until the budget is spent.
 
-Checkpoints (with ``out``): every ``checkpoint_every`` iterations the loop
-writes ``checkpoint.npz`` (algorithm state leaves, loop counters, best design,
-history) atomically; ``resume=True`` continues from it. Keys derive from the
+Checkpoints (with ``out``, through :class:`codescape.runs.RunDir`): every
+``checkpoint_every`` iterations the loop writes ``checkpoint.npz`` (the
+algorithm state by key path, the best design) and ``checkpoint.json`` (loop
+counters, history) atomically; ``resume=True`` continues from them if the
+run's record equals the stored one but for the versions. Keys derive from the
 seed and the iteration number only, so a resumed run gives the same result as
 an uninterrupted one.
 """
@@ -33,6 +35,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import io as cio
+from ..config import to_dict
+from ..runs import RunDir
 from ..tasks.base import Task
 from .base import Algorithm, jitted, make, sanitize
 
@@ -44,8 +48,9 @@ HISTORY_COLUMNS = [
 
 
 def default_population(task: Task) -> int:
-    """Candidates per iteration: 250 for Locomotion_84, 500 otherwise (the paper's)."""
-    return 250 if task.name == "locomotion_84" else 500
+    """Candidates per iteration: the task's ``info.population`` (the paper: 250 for
+    Locomotion_84, 500 otherwise)."""
+    return int(task.info.population)
 
 
 @dataclass
@@ -96,11 +101,93 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def _restore(template, value):
-    """A checkpointed leaf in the template's type (arrays keep dtype; Python scalars stay scalars)."""
-    if isinstance(template, (bool, int, float)):
-        return type(template)(value)
-    return jnp.asarray(value, dtype=template.dtype)
+@dataclass(frozen=True)
+class RunPlan:
+    """The static plan of a run: what :func:`optimize` was asked to do."""
+
+    task: Task
+    base: Algorithm
+    seed: int
+    budget: int
+    population: int
+    restarts: bool
+    patience: int
+    max_restart_iterations: int
+
+    @property
+    def total_iterations(self) -> int:
+        return self.budget // self.population
+
+    def iterations_from(self, start_iter: int) -> int:
+        """Planned iterations of a (re)start beginning at ``start_iter`` (for schedules)."""
+        left = self.total_iterations - start_iter
+        return max(1, min(left, self.max_restart_iterations) if self.restarts else left)
+
+    def key(self, stream: int, i: int):
+        """The key of draw ``i`` of ``stream`` (1: restarts, 2: asks): seed and counters only."""
+        return jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(self.seed), stream), i)
+
+    def start(self, restart_idx: int, start_iter: int):
+        """``(algorithm, state)`` of restart ``restart_idx`` beginning at iteration ``start_iter``."""
+        a = dataclasses.replace(self.base, iterations=self.iterations_from(start_iter))
+        return a, a.init(self.key(1, restart_idx), self.task.dim, morphology=np.asarray(self.task.space.morphology))
+
+    def record(self) -> dict:
+        base = self.base
+        return {
+            "task": self.task.name,
+            "task_config": to_dict(self.task.config),
+            "algorithm": base.name,
+            "hyperparameters": {f.name: getattr(base, f.name) for f in dataclasses.fields(base)},
+            "seed": self.seed,
+            "budget": self.budget,
+            "population": self.population,
+            "restarts": self.restarts,
+            "patience": self.patience,
+            "max_restart_iterations": self.max_restart_iterations,
+            "versions": cio.versions(),
+        }
+
+
+@dataclass
+class LoopState:
+    """Everything the loop carries between iterations besides the algorithm's state."""
+
+    best_x: np.ndarray
+    best_loss: float = math.inf
+    it: int = 0
+    evals: int = 0
+    restart_idx: int = 0
+    restart_start: int = 0
+    restart_best: float = math.inf
+    since_improve: int = 0
+    history: list[dict] = field(default_factory=list)
+
+    COUNTERS = ("it", "evals", "restart_idx", "restart_start", "restart_best", "since_improve")
+
+    def meta(self) -> dict:
+        return {**{k: getattr(self, k) for k in self.COUNTERS}, "history": self.history}
+
+
+def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, hparams) -> RunPlan:
+    """Resolve defaults and validate: the task's population unless the caller set one."""
+    if population is None:
+        population = hparams.pop("population", None) if isinstance(algo, str) else None
+    population = int(population if population is not None else default_population(task))
+    budget = int(100 * population if budget is None else budget)
+    if budget < population:
+        raise ValueError(f"budget ({budget}) is below one population ({population} evaluations per iteration)")
+    if patience < 1 or max_restart_iterations < 1:
+        raise ValueError("patience and max_restart_iterations must be >= 1")
+    plan = RunPlan(task, None, int(seed), budget, population, bool(restarts), int(patience), int(max_restart_iterations))
+    iters = plan.iterations_from(0)
+    if isinstance(algo, str):
+        base = make(algo, population=population, iterations=iters, **hparams)
+    else:
+        if hparams:
+            raise ValueError("pass hyperparameters either in the Algorithm or as keywords, not both")
+        base = dataclasses.replace(algo, population=population, iterations=iters)
+    return dataclasses.replace(plan, base=base)
 
 
 def _evaluate(task: Task, X, uses_grad: bool):
@@ -109,6 +196,49 @@ def _evaluate(task: Task, X, uses_grad: bool):
     else:
         L, G = task.batch_loss(X), None
     return sanitize(L, G)
+
+
+def _should_restart(plan: RunPlan, ls: LoopState) -> bool:
+    return plan.restarts and (ls.since_improve >= plan.patience or ls.it - ls.restart_start >= plan.max_restart_iterations)
+
+
+def _observe(ls: LoopState, Xe, L, t_start: float) -> dict:
+    """Fold one iteration's losses into the loop state; return its history row."""
+    Ln = np.asarray(L)
+    j = int(np.argmin(Ln))
+    if Ln[j] < ls.best_loss:
+        ls.best_loss, ls.best_x = float(Ln[j]), np.asarray(Xe[j], dtype=np.float64)
+    if Ln[j] < ls.restart_best:
+        ls.restart_best, ls.since_improve = float(Ln[j]), 0
+    else:
+        ls.since_improve += 1
+    finite = Ln[np.isfinite(Ln)]
+    row = {
+        "iteration": ls.it, "evaluations": ls.evals, "best_loss": ls.best_loss, "iter_best_loss": float(Ln[j]),
+        "iter_mean_loss": float(finite.mean()) if finite.size else float("inf"), "restart": ls.restart_idx,
+        "wall_time": round(time.perf_counter() - t_start, 4),
+    }
+    ls.history.append(row)
+    return row
+
+
+def _save(run: RunDir | None, ls: LoopState, state) -> None:
+    if run is None:
+        return
+    run.save_checkpoint(state, {**ls.meta(), "stamp": ls.it}, best_x=ls.best_x, best_loss=ls.best_loss)
+    run.write_table(ls.history, HISTORY_COLUMNS)
+    run.save_best(ls.best_x, ls.best_loss)
+
+
+def _resume(run: RunDir, plan: RunPlan):
+    """``(loop state, algorithm, state)`` from the run directory's checkpoint."""
+    _, template = plan.start(0, 0)  # every restart's state has the same structure
+    state, meta, arrays = run.load_checkpoint(template)
+    ls = LoopState(best_x=arrays["best_x"], best_loss=float(arrays["best_loss"]), history=meta["history"])
+    for k in LoopState.COUNTERS:
+        setattr(ls, k, type(getattr(ls, k))(meta[k]))
+    algo, _ = plan.start(ls.restart_idx, ls.restart_start)
+    return ls, algo, state
 
 
 def optimize(
@@ -139,9 +269,9 @@ def optimize(
       population: candidates per iteration (default :func:`default_population`).
       restarts: restart on stagnation (``patience``) or after
         ``max_restart_iterations`` iterations, until the budget is spent.
-      out: directory for ``config.json``, ``history.csv``, ``best.npz`` and
-        ``checkpoint.npz`` (all written atomically).
-      resume: continue from ``out/checkpoint.npz`` if it exists.
+      out: run directory for ``config.json``, ``history.csv``, ``best.npz`` and
+        the checkpoint (all written atomically).
+      resume: continue from the checkpoint in ``out`` if there is one.
       checkpoint_every: iterations between checkpoints.
       progress: print a progress bar to stderr.
       callback: called as ``callback(row, X, losses)`` after every iteration with
@@ -151,130 +281,44 @@ def optimize(
         resumption: it simulates a kill after a checkpoint).
       **hparams: algorithm hyperparameters (e.g. ``sigma=0.2``).
     """
-    if population is None:
-        population = int(hparams.pop("population", default_population(task)) if isinstance(algo, str) else algo.population)
-    population = int(population)
-    if budget is None:
-        budget = 100 * population
-    budget = int(budget)
-    if budget < population:
-        raise ValueError(f"budget ({budget}) is below one population ({population} evaluations per iteration)")
-    if patience < 1 or max_restart_iterations < 1:
-        raise ValueError("patience and max_restart_iterations must be >= 1")
-    total_iters = budget // population
+    plan = _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, dict(hparams))
+    record = plan.record()
+    run = RunDir(out) if out is not None else None
 
-    def plan(start_iter: int) -> int:
-        left = total_iters - start_iter
-        return max(1, min(left, max_restart_iterations) if restarts else left)
-
-    if isinstance(algo, str):
-        base = make(algo, population=population, iterations=plan(0), **hparams)
-    else:
-        if hparams:
-            raise ValueError("pass hyperparameters either in the Algorithm or as keywords, not both")
-        base = dataclasses.replace(algo, population=population, iterations=plan(0))
-
-    record = {
-        "task": task.name,
-        "task_config": dataclasses.asdict(task.config) if dataclasses.is_dataclass(task.config) else None,
-        "algorithm": base.name,
-        "hyperparameters": {f.name: getattr(base, f.name) for f in dataclasses.fields(base)},
-        "seed": int(seed),
-        "budget": budget,
-        "population": population,
-        "restarts": bool(restarts),
-        "patience": patience,
-        "max_restart_iterations": max_restart_iterations,
-        "versions": cio.versions(),
-    }
-    out = Path(out) if out is not None else None
-    root = jax.random.PRNGKey(int(seed))
-    dim = task.dim
-    morph = np.asarray(task.space.morphology)
-
-    def start(restart_idx: int, start_iter: int):
-        a = dataclasses.replace(base, iterations=plan(start_iter))
-        k = jax.random.fold_in(jax.random.fold_in(root, 1), restart_idx)
-        return a, a.init(k, dim, morphology=morph)
-
-    # loop state
-    it, evals, restart_idx, restart_start = 0, 0, 0, 0
-    best_x, best_loss = np.zeros(dim), math.inf
-    restart_best, since_improve = math.inf, 0
-    history: list[dict] = []
-    algo_obj, state = start(0, 0)
-
-    ckpt = out / "checkpoint.npz" if out is not None else None
-    if resume and ckpt is not None and ckpt.exists():
-        z = cio.load_npz(ckpt)
-        meta = cio.load_json(out / "checkpoint.json")
-        for k in ("task", "algorithm", "seed", "budget", "population", "restarts"):
-            if meta["record"][k] != record[k]:
-                raise ValueError(f"cannot resume: checkpoint has {k}={meta['record'][k]!r}, this run {record[k]!r}")
-        it, evals, restart_idx, restart_start = meta["it"], meta["evals"], meta["restart_idx"], meta["restart_start"]
-        restart_best, since_improve = float(meta["restart_best"]), meta["since_improve"]
-        best_loss, best_x = float(z["best_loss"]), z["best_x"]
-        history = meta["history"]
-        algo_obj, state = start(restart_idx, restart_start)
-        leaves, treedef = jax.tree_util.tree_flatten(state)
-        state = jax.tree_util.tree_unflatten(treedef, [_restore(l, z[f"s{i}"]) for i, l in enumerate(leaves)])
-    if out is not None:
-        cio.save_json(out / "config.json", record)
+    ls = LoopState(best_x=np.zeros(task.dim))
+    algo_obj, state = plan.start(0, 0)
+    if run is not None:
+        if resume and run.check_record(record) and run.has_checkpoint():
+            ls, algo_obj, state = _resume(run, plan)
+        run.write_record(record)
 
     ask, tell = jitted(algo_obj, "ask"), jitted(algo_obj, "tell")
-    bar = _Progress(total_iters * population, progress)
-    t_start = time.perf_counter() - (history[-1]["wall_time"] if history else 0.0)
-
-    def save():
-        if out is None:
-            return
-        leaves = jax.tree_util.tree_leaves(state)
-        cio.save_npz(ckpt, best_x=best_x, best_loss=best_loss, **{f"s{i}": np.asarray(l) for i, l in enumerate(leaves)})
-        cio.save_json(out / "checkpoint.json", {
-            "record": record, "it": it, "evals": evals, "restart_idx": restart_idx, "restart_start": restart_start,
-            "restart_best": restart_best, "since_improve": since_improve, "history": history,
-        })
-        cio.write_table(out / "history.csv", history, HISTORY_COLUMNS)
-        cio.save_npz(out / "best.npz", x=best_x, loss=best_loss)
+    bar = _Progress(plan.total_iterations * plan.population, progress)
+    t_start = time.perf_counter() - (ls.history[-1]["wall_time"] if ls.history else 0.0)
 
     done_here = 0
-    while evals + population <= budget:
+    while ls.evals + plan.population <= plan.budget:
         if stop_after is not None and done_here >= stop_after:
             bar.close()
             raise KeyboardInterrupt(f"stopped after {done_here} iterations (stop_after)")
-        if restarts and (since_improve >= patience or it - restart_start >= max_restart_iterations):
-            restart_idx, restart_start = restart_idx + 1, it
-            restart_best, since_improve = math.inf, 0
-            algo_obj, state = start(restart_idx, it)
+        if _should_restart(plan, ls):
+            ls.restart_idx, ls.restart_start = ls.restart_idx + 1, ls.it
+            ls.restart_best, ls.since_improve = math.inf, 0
+            algo_obj, state = plan.start(ls.restart_idx, ls.it)
             ask, tell = jitted(algo_obj, "ask"), jitted(algo_obj, "tell")
-        k_ask = jax.random.fold_in(jax.random.fold_in(root, 2), it)
-        X, state = ask(k_ask, state)
+        X, state = ask(plan.key(2, ls.it), state)
         Xe = jnp.clip(X, -1.0, 1.0)
         L, G = _evaluate(task, Xe, algo_obj.uses_grad)
         state = tell(state, X, L, G)
-        Ln = np.asarray(L)
-        j = int(np.argmin(Ln))
-        if Ln[j] < best_loss:
-            best_loss, best_x = float(Ln[j]), np.asarray(Xe[j], dtype=np.float64)
-        if Ln[j] < restart_best:
-            restart_best, since_improve = float(Ln[j]), 0
-        else:
-            since_improve += 1
-        evals += population
-        it += 1
+        ls.evals += plan.population
+        ls.it += 1
         done_here += 1
-        finite = Ln[np.isfinite(Ln)]
-        row = {
-            "iteration": it, "evaluations": evals, "best_loss": best_loss, "iter_best_loss": float(Ln[j]),
-            "iter_mean_loss": float(finite.mean()) if finite.size else float("inf"), "restart": restart_idx,
-            "wall_time": round(time.perf_counter() - t_start, 4),
-        }
-        history.append(row)
+        row = _observe(ls, Xe, L, t_start)
         if callback is not None:
-            callback(row, np.asarray(Xe), Ln)
-        bar.update(evals, best_loss, it)
-        if out is not None and (it % checkpoint_every == 0):
-            save()
+            callback(row, np.asarray(Xe), np.asarray(L))
+        bar.update(ls.evals, ls.best_loss, ls.it)
+        if ls.it % checkpoint_every == 0:
+            _save(run, ls, state)
     bar.close()
-    save()
-    return Result(best_x, best_loss, history, state, algo_obj, evals, record)
+    _save(run, ls, state)
+    return Result(ls.best_x, ls.best_loss, ls.history, state, algo_obj, ls.evals, record)

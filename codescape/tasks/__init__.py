@@ -1,23 +1,27 @@
-"""Co-design tasks: design spaces, the task interface, the registry, the physics engines."""
+"""Co-design tasks: design spaces, the task interface, the registry, the four paper tasks."""
 
-from . import mass_spring
-from .base import Task, custom, make, names, register
-from .locomotion import LocomotionConfig, LocomotionTask, lattice_robot, locomotion_design_space
-from .manipulation import ManipulationConfig, ManipulationTask
+from .base import Task, TaskInfo, config_class, config_keys, custom, from_record, make, names, register
+from .locomotion import LocomotionConfig, LocomotionRollout, LocomotionTask, lattice_robot, locomotion_design_space
+from .manipulation import ManipulationConfig, ManipulationRollout, ManipulationTask
 from .space import DesignSpace
 
 __all__ = [
     "DesignSpace",
     "Task",
+    "TaskInfo",
     "custom",
     "make",
+    "from_record",
     "names",
     "register",
-    "mass_spring",
+    "config_keys",
+    "config_class",
     "LocomotionConfig",
     "LocomotionTask",
+    "LocomotionRollout",
     "lattice_robot",
     "locomotion_design_space",
     "ManipulationConfig",
     "ManipulationTask",
+    "ManipulationRollout",
 ]

@@ -1,42 +1,109 @@
-"""The task interface, user-defined tasks and the task registry."""
+"""The task interface, user-defined tasks and the task registry.
+
+A task is a co-design problem: a design space (the normalised box
+``[-1, 1]^dim`` and its morphology/control groups), a pure loss over it, a
+rollout for rendering, and metadata the rest of the package reads instead of
+testing task names (:class:`TaskInfo`). Tasks are immutable once built: to
+change a setting, build a new one (``tasks.make(name, vg_sub_batch=10)``).
+"""
 
 from __future__ import annotations
 
-import dataclasses
+import functools
+import math
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
 
+from .. import config as ccfg
 from .._devices import BatchedFn
 from .space import DesignSpace
 
-__all__ = ["Task", "custom", "register", "make", "names"]
+__all__ = ["Task", "TaskInfo", "custom", "register", "make", "from_record", "names", "config_keys", "config_class"]
+
+
+@dataclass(frozen=True)
+class TaskInfo:
+    """What the optimisers and the analysis need to know about a task.
+
+    Attributes:
+      population: default candidates per search iteration (the paper: 250 for
+        Locomotion_84, 500 otherwise).
+      region_samples: points per region of the landscape analysis (the paper's
+        N; None: ``max(100, ceil(1.25 dim))``, more samples than dimensions).
+      region_sigma: standard deviation of a region's Gaussian in box units.
+      description: one line for listings.
+    """
+
+    population: int = 500
+    region_samples: int | None = None
+    region_sigma: float = 0.2
+    description: str = ""
 
 
 class Task:
     """A co-design problem: minimise ``loss(x)`` over the box ``[-1, 1]^dim``.
 
-    Subclasses implement ``_batch_loss(X)`` for ``X`` of shape ``(B, dim)``
-    (pure and differentiable); everything else derives from it.
+    Subclasses set the attributes below in ``__init__`` and implement
+    ``_batch_loss(X)`` for ``X`` of shape ``(B, dim)`` (pure and
+    differentiable); everything else derives from it. After the subclass's
+    ``__init__`` the task is frozen: setting an attribute raises.
 
     Attributes:
       name: registry name.
       space: the :class:`DesignSpace`.
       config: the frozen configuration the task was built from (or None).
+      info: the task's :class:`TaskInfo`.
       worst_loss: the finite loss given to a failed (diverged) design, or None
         if the task never fails.
+      batch_multiple: per-device batch granularity of the batched paths.
+      vg_sub_batch: value-and-grad in sequential sub-batches of this many
+        designs per device (0: one batch); bounds reverse-mode memory.
     """
 
     name: str
     space: DesignSpace
     config: Any = None
+    info: TaskInfo = TaskInfo()
     worst_loss: float | None = None
-    #: per-device batch granularity used by the batched paths
     batch_multiple: int = 1
-    #: value-and-grad in sequential sub-batches of this many designs (0: one
-    #: batch); bounds reverse-mode memory, costs nothing extra in compute
     vg_sub_batch: int = 0
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        init = cls.__dict__.get("__init__")
+        if init is None:
+            return
+
+        @functools.wraps(init)
+        def frozen_init(self, *args, **kwargs):
+            init(self, *args, **kwargs)
+            if type(self).__init__ is frozen_init:  # the most derived __init__ freezes
+                self._freeze()
+
+        cls.__init__ = frozen_init
+
+    def __setattr__(self, key, value):
+        if self.__dict__.get("_frozen"):
+            raise AttributeError(
+                f"tasks are immutable: cannot set {key!r} on {self.name!r}; build a new task "
+                f"(tasks.make(name, {key}=...)) instead"
+            )
+        object.__setattr__(self, key, value)
+
+    def _freeze(self):
+        object.__setattr__(self, "_bl", BatchedFn(self._batch_loss, self.batch_multiple))
+        object.__setattr__(self, "_bvg", BatchedFn(self._value_and_grad, self.batch_multiple))
+        object.__setattr__(self, "_cache", {})
+        object.__setattr__(self, "_frozen", True)
+
+    def _cached(self, key, build: Callable):
+        """A jitted helper built once per key (tasks are immutable, so it never goes stale)."""
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]
 
     def _batch_loss(self, X):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -58,10 +125,7 @@ class Task:
 
     def batch_loss(self, X):
         """Losses ``(B,)`` of designs ``X`` of shape ``(B, dim)``: jitted, sharded over devices."""
-        X = self._check_batch(X)
-        if "_bl" not in self.__dict__:
-            self._bl = BatchedFn(self._batch_loss, self.batch_multiple)
-        return self._bl(X)
+        return self._bl(self._check_batch(X))
 
     def batch_value_and_grad(self, X):
         """``(losses (B,), grads (B, dim))`` for ``X`` of shape ``(B, dim)``.
@@ -72,32 +136,37 @@ class Task:
         share in sequential sub-batches (``lax.map`` over value-and-grad calls,
         not differentiated through), so memory is that of one sub-batch.
         """
-        X = self._check_batch(X)
-        if "_bvg" not in self.__dict__:
+        return self._bvg(self._check_batch(X))
 
-            def block(X):
-                def total(X):
-                    losses = self._batch_loss(X)
-                    return jnp.sum(losses), losses
+    def _value_and_grad(self, X):
+        def block(X):
+            def total(X):
+                losses = self._batch_loss(X)
+                return jnp.sum(losses), losses
 
-                (_, losses), grads = jax.value_and_grad(total, has_aux=True)(X)
-                return losses, grads
+            (_, losses), grads = jax.value_and_grad(total, has_aux=True)(X)
+            return losses, grads
 
-            def vg(X):
-                sb, b = int(self.vg_sub_batch), X.shape[0]
-                if not sb or b <= sb:
-                    return block(X)
-                n = -(-b // sb)
-                Xp = jnp.concatenate([X, jnp.broadcast_to(X[:1], (n * sb - b, X.shape[1]))])
-                losses, grads = jax.lax.map(block, Xp.reshape(n, sb, X.shape[1]))
-                return losses.reshape(-1)[:b], grads.reshape(n * sb, -1)[:b]
+        sb, b = int(self.vg_sub_batch), X.shape[0]
+        if not sb or b <= sb:
+            return block(X)
+        n = -(-b // sb)
+        Xp = jnp.concatenate([X, jnp.broadcast_to(X[:1], (n * sb - b, X.shape[1]))])
+        losses, grads = jax.lax.map(block, Xp.reshape(n, sb, X.shape[1]))
+        return losses.reshape(-1)[:b], grads.reshape(n * sb, -1)[:b]
 
-            self._bvg = BatchedFn(vg, self.batch_multiple)
-        return self._bvg(X)
+    def rollout(self, x, frames: int | None = None):
+        """The trajectory of one design, for rendering and analysis (task-specific).
 
-    def rollout(self, x):
-        """The trajectory of one design, for rendering and analysis (task-specific)."""
+        ``frames``: about this many frames (None: every step).
+        """
         raise NotImplementedError(f"{self.name} has no rollout")
+
+    @property
+    def region_samples(self) -> int:
+        """Points per region of the landscape analysis (:class:`TaskInfo`)."""
+        n = self.info.region_samples
+        return int(n) if n else max(100, math.ceil(1.25 * self.dim))
 
     def _check_batch(self, X):
         X = jnp.asarray(X)
@@ -107,6 +176,12 @@ class Task:
             X = X.astype(jnp.result_type(float))
         return X
 
+    def _check_design(self, x):
+        x = jnp.asarray(x)
+        if x.shape != (self.dim,):
+            raise ValueError(f"{self.name}: design must have shape ({self.dim},); got {x.shape}")
+        return x
+
     def __repr__(self) -> str:
         return f"<Task {self.name} dim={self.dim}>"
 
@@ -114,7 +189,8 @@ class Task:
 class CustomTask(Task):
     """A user's own JAX loss as a task (see :func:`custom`)."""
 
-    def __init__(self, loss: Callable, space: DesignSpace, name: str = "custom", worst_loss=None):
+    def __init__(self, loss: Callable, space: DesignSpace, name: str = "custom", worst_loss=None,
+                 info: TaskInfo | None = None):
         if not callable(loss):
             raise TypeError("loss must be a callable x -> scalar")
         if not isinstance(space, DesignSpace):
@@ -123,17 +199,20 @@ class CustomTask(Task):
         self.space = space
         self.name = name
         self.worst_loss = worst_loss
+        self.info = info or TaskInfo()
 
     def _batch_loss(self, X):
         return jax.vmap(self._user_loss)(X)
 
 
-def custom(loss: Callable, space: DesignSpace, name: str = "custom", worst_loss=None) -> Task:
+def custom(loss: Callable, space: DesignSpace, name: str = "custom", worst_loss=None,
+           info: TaskInfo | None = None) -> Task:
     """Wrap ``loss(x) -> scalar`` (``x`` of shape ``(dim,)`` in ``[-1, 1]^dim``) as a task.
 
     ``loss`` must be a pure JAX function; it is vmapped for the batched paths.
+    ``info`` sets the defaults optimisers and the analysis use (:class:`TaskInfo`).
     """
-    return CustomTask(loss, space, name=name, worst_loss=worst_loss)
+    return CustomTask(loss, space, name=name, worst_loss=worst_loss, info=info)
 
 
 # ------------------------------------------------------------------ registry
@@ -150,8 +229,14 @@ def names() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def config_class(name: str) -> type:
+    """The configuration dataclass of task ``name``."""
+    return _get(name)[1]
+
+
 def config_keys(name: str) -> list[str]:
-    return [f.name for f in dataclasses.fields(_get(name)[1])]
+    """The flat configuration keys ``make(name, ...)`` accepts."""
+    return ccfg.flat_keys(config_class(name))
 
 
 def _get(name: str):
@@ -162,41 +247,21 @@ def _get(name: str):
 
 
 def make(name: str, **config) -> Task:
-    """Build a registered task, overriding config fields (e.g. ``steps=200``).
+    """Build a registered task, overriding configuration keys (e.g. ``steps=200``).
+
+    Keys are flat (``dt=0.002``) and routed to the configuration that owns them
+    (the task's or its engine's, see :mod:`codescape.config`), or dotted
+    (``physics.dt=0.002``).
 
     Raises:
-      ValueError: for an unknown task or config key (the message lists the valid ones).
+      ValueError: for an unknown task or an unknown or ambiguous key (the
+        message lists the valid ones).
     """
     factory, cls = _get(name)
-    valid = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(config) - set(valid))
-    if unknown:
-        raise ValueError(
-            f"unknown config key(s) {unknown} for task {name!r}; valid keys: {', '.join(valid)}"
-        )
-    cfg = cls(**{k: _coerce(valid[k], v) for k, v in config.items()})
-    return factory(cfg)
+    return factory(ccfg.build(cls, config, what=f"task {name!r}"))
 
 
-def subconfig(config, cls):
-    """``cls(**fields of config that cls also has)``: the engine config inside a flat task config."""
-    names = {f.name for f in dataclasses.fields(cls)}
-    return cls(**{k: v for k, v in dataclasses.asdict(config).items() if k in names})
-
-
-def _coerce(field: dataclasses.Field, value):
-    """Coerce a string (from the CLI) to the field's declared type."""
-    if not isinstance(value, str):
-        return value
-    typ = field.type if isinstance(field.type, str) else getattr(field.type, "__name__", "")
-    if typ == "bool":
-        if value.lower() in ("1", "true", "yes", "on"):
-            return True
-        if value.lower() in ("0", "false", "no", "off"):
-            return False
-        raise ValueError(f"{field.name} takes true/false, got {value!r}")
-    if typ == "int":
-        return int(value)
-    if typ == "float":
-        return float(value)
-    return value
+def from_record(name: str, config: dict | None) -> Task:
+    """Rebuild task ``name`` from the configuration a run recorded (``to_dict`` of its config)."""
+    factory, cls = _get(name)
+    return factory(ccfg.from_dict(cls, config))

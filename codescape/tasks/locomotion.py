@@ -1,4 +1,4 @@
-"""Locomotion co-design tasks (paper section "Locomotion"; spec ``locomotion.md``).
+"""Locomotion co-design tasks (paper section "Locomotion"; ``docs/physics-locomotion.md``).
 
 A mass-spring robot travels as far to the right as it can in ``T`` steps. The
 design vector is, in this order (so designs can be exchanged with other tools)::
@@ -11,7 +11,8 @@ springs and actuators in creation order. Morphology = ``l0`` and ``k``; control
 x [0.4, 1.6], ``A`` in [-0.45, 0.45], ``omega`` in [-2, 2] rad/s, ``phi`` in
 [-pi, pi] rad.
 
-Loss = ``-x`` of the reference mass (node 0) in the last position ``x_{T-1}``.
+Loss = ``-x`` of the reference mass (node 0) in the last position ``x_{T-1}``:
+the negative of the paper's quality, Eq. (1).
 
 Documented behaviours of the jitted losses (they never raise):
 
@@ -28,15 +29,14 @@ Use ``task.space.check(x)`` to reject such input eagerly instead.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import NamedTuple
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import mass_spring as ms
-from .base import Task, register, subconfig
+from ..physics import mass_spring as ms
+from .base import Task, TaskInfo, register
 from .space import DesignSpace
 
 __all__ = [
@@ -48,8 +48,6 @@ __all__ = [
     "ROBOT_CELLS",
 ]
 
-_SIM = ms.MassSpringConfig  # simulator defaults live there, once
-
 #: Cells (i, j, actuated) of the paper's two robots, in creation order.
 ROBOT_CELLS = {
     "locomotion_84": [(2, 0, 0), (0, 0, 0), (0, 1, 1), (0, 2, 0), (1, 2, 0), (2, 1, 1), (2, 2, 0)],
@@ -60,7 +58,7 @@ ROBOT_CELLS = {
 }
 
 
-def lattice_robot(cells, stiffness: float = 3e4, spacing: float = 0.05, offset=(0.1, 0.1)) -> ms.Robot:
+def lattice_robot(cells, stiffness: float = 3e4, spacing: float = 0.05, offset=(0.1, 0.1)) -> ms.Model:
     """Build a lattice robot exactly as DiffTaichi's ``add_mesh_square``.
 
     Node ``(i, j)`` sits at ``offset + spacing * (i, j)``. Cell ``(i, j)`` has
@@ -97,10 +95,10 @@ def lattice_robot(cells, stiffness: float = 3e4, spacing: float = 0.05, offset=(
         spring(c, d, act)
         for p, q in ((a, c), (a, d), (b, c), (b, d)):
             spring(p, q, False)
-    return ms.Robot.from_lists(points, springs)
+    return ms.Model.from_lists(points, springs)
 
 
-def locomotion_design_space(robot: ms.Robot) -> DesignSpace:
+def locomotion_design_space(robot: ms.Model) -> DesignSpace:
     """The paper's design space for a mass-spring robot (layout in the module docstring)."""
     S, na = robot.n_springs, robot.n_actuators
     l0, k = robot.rest_length, robot.stiffness
@@ -118,70 +116,89 @@ def locomotion_design_space(robot: ms.Robot) -> DesignSpace:
     return DesignSpace(lower, upper, morph, names)
 
 
+#: The paper's population and region samples per robot (section "Benchmarks",
+#: "Sampling Gradients Across Regions").
+ROBOT_INFO = {
+    "locomotion_84": TaskInfo(population=250, region_samples=100, description="4 actuators, 72 + 12 dims"),
+    "locomotion_155": TaskInfo(population=500, region_samples=200, description="11 actuators, 122 + 33 dims"),
+}
+
+
 @dataclass(frozen=True)
 class LocomotionConfig:
     """Configuration of a locomotion task; defaults are the paper's.
 
-    ``steps``, ``dt``, ``damping``, ``gravity``, ``ground``, ``contact``,
-    ``divergence_ratio``, ``checkpoint_every`` and ``fast_sin`` go to
-    :class:`~codescape.tasks.mass_spring.MassSpringConfig`; ``diverged_loss`` is
-    the finite loss of a failed design; ``batch_multiple`` the per-device batch
-    granularity of the batched paths.
+    Attributes:
+      steps: number of positions ``T`` (``T - 1`` transitions).
+      checkpoint_every: steps per ``jax.checkpoint`` chunk in reverse mode.
+      diverged_loss: the finite loss of a failed design.
+      batch_multiple: per-device batch granularity of the batched paths.
+      physics: the engine's :class:`~codescape.physics.mass_spring.Config`
+        (``dt``, ``damping``, ``gravity``, ``ground``, ``contact``,
+        ``divergence_ratio``, ``fast_sin``).
     """
 
-    steps: int = _SIM.steps
-    dt: float = _SIM.dt
-    damping: float = _SIM.damping
-    gravity: float = _SIM.gravity
-    ground: float = _SIM.ground
-    contact: bool = _SIM.contact
-    divergence_ratio: float = _SIM.divergence_ratio
-    checkpoint_every: int = _SIM.checkpoint_every
-    fast_sin: bool = _SIM.fast_sin
+    steps: int = 2048
+    checkpoint_every: int = 2
     diverged_loss: float = 10.0
     batch_multiple: int = 8
+    physics: ms.Config = field(default_factory=ms.Config)
 
-    def sim_config(self) -> ms.MassSpringConfig:
-        return subconfig(self, ms.MassSpringConfig)
+    def __post_init__(self):
+        if self.steps < 2:
+            raise ValueError(f"steps must be >= 2, got {self.steps}")
+        if self.checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
 
 
-class LocomotionRollout(NamedTuple):
-    """A simulated trajectory of one design.
+@dataclass(frozen=True)
+class LocomotionRollout:
+    """A simulated trajectory of one design, with what it takes to draw it.
 
     Attributes:
-      positions: ``(T, N, 2)`` node positions.
-      design: the physical :class:`~codescape.tasks.mass_spring.Design` (batch 1).
+      name: the task's name.
+      positions: ``(F, N, 2)`` node positions of ``F`` frames (the first is t = 0).
+      times: ``(F,)`` time of each frame (s).
+      springs: ``(S, 2)`` node indices of each spring (creation order).
+      actuated: ``(S,)`` bool, the actuators.
+      rest_length: ``(S,)`` the design's rest lengths (creation order).
+      ground: height of the ground line.
       diverged: whether the design failed.
       loss: its loss.
-      dt: time step (s).
     """
 
+    name: str
     positions: np.ndarray
-    design: ms.Design
+    times: np.ndarray
+    springs: np.ndarray
+    actuated: np.ndarray
+    rest_length: np.ndarray
+    ground: float
     diverged: bool
     loss: float
-    dt: float
 
 
 class LocomotionTask(Task):
     """A mass-spring locomotion task; see the module docstring."""
 
-    def __init__(self, robot: ms.Robot, config: LocomotionConfig | None = None, name: str = "locomotion"):
+    def __init__(self, robot: ms.Model, config: LocomotionConfig | None = None, name: str = "locomotion",
+                 info: TaskInfo | None = None):
         self.robot = robot
         # Simulate with actuators numbered first (identical physics, no gather).
-        self._sim_robot, self._perm = robot.actuators_first_order()
-        self._perm = self._perm.astype(np.int32)  # int32 indices work with and without x64
+        model, perm = robot.actuators_first_order()
+        self.model = model  # the engine's model: actuators numbered first
+        self._perm = perm.astype(np.int32)  # int32 indices work with and without x64
         self.config = config or LocomotionConfig()
-        self.sim = self.config.sim_config()
         self.space = locomotion_design_space(robot)
         self.name = name
+        self.info = info or TaskInfo(population=500)
         self.worst_loss = float(self.config.diverged_loss)
         self.batch_multiple = int(self.config.batch_multiple)
 
-    def design(self, X) -> tuple[ms.Design, jax.Array]:
-        """Physical design, batch trailing, from ``X`` of shape ``(B, dim)``.
+    def to_params(self, X) -> tuple[ms.Params, jax.Array]:
+        """Engine parameters, batch trailing, from designs ``X`` of shape ``(B, dim)``.
 
-        Returns ``(design, bad)`` where ``bad`` flags rows with non-finite entries
+        Returns ``(params, bad)`` where ``bad`` flags rows with non-finite entries
         (they are replaced by the box centre); all rows are clipped to the box.
         """
         bad = ~jnp.all(jnp.isfinite(X), axis=1)
@@ -193,34 +210,46 @@ class LocomotionTask(Task):
         # Materialise the physical design once: without the barrier XLA fuses
         # the clip-and-transpose into every simulation step.
         parts, bad = jax.lax.optimization_barrier((parts, bad))
-        return ms.Design(*parts), bad
+        return ms.Params(*parts), bad
+
+    def _loss(self, final: ms.State, bad, dtype):
+        """Eq. (1), negated: ``-x`` of the reference mass at ``T``; failed designs get ``worst_loss``."""
+        failed = bad | final.diverged
+        return jnp.where(failed, jnp.asarray(self.worst_loss, dtype), -final.x[0, 0])
 
     def _batch_loss(self, X):
-        design, bad = self.design(X)
-        final = ms.simulate(self._sim_robot, self.sim, design)
-        failed = bad | final.diverged
-        return jnp.where(failed, jnp.asarray(self.worst_loss, X.dtype), -final.x[0, 0])
+        params, bad = self.to_params(X)
+        cfg = self.config
+        final = ms.simulate(self.model, cfg.physics, params, cfg.steps - 1, checkpoint_every=cfg.checkpoint_every)
+        return self._loss(final, bad, X.dtype)
 
-    def rollout(self, x) -> LocomotionRollout:
-        x = jnp.asarray(x)
-        if x.shape != (self.dim,):
-            raise ValueError(f"{self.name}: design must have shape ({self.dim},); got {x.shape}")
-        if "_rollout_fn" not in self.__dict__:
+    def rollout(self, x, frames: int | None = None) -> LocomotionRollout:
+        x = self._check_design(x)
+        n = self.config.steps - 1
+        every = 1 if not frames else max(1, n // max(int(frames), 1))
+
+        def build():
             def fn(x):
-                design, bad = self.design(x[None])
-                xs, final = ms.rollout(self._sim_robot, self.sim, design)
-                failed = bad | final.diverged
-                loss = jnp.where(failed, self.worst_loss, -final.x[0, 0])
-                return xs[..., 0], design, failed[0], loss[0]
+                params, bad = self.to_params(x[None])
+                traj, times, final = ms.trajectory(self.model, self.config.physics, params, n, every)
+                return traj.x[..., 0], times, params.l0[:, 0], self._loss(final, bad, x.dtype)[0], (bad | final.diverged)[0]
 
-            self._rollout_fn = jax.jit(fn)
-        xs, design, failed, loss = self._rollout_fn(x)
-        return LocomotionRollout(np.asarray(xs), design, bool(failed), float(loss), self.sim.dt)
+            return jax.jit(fn)
+
+        xs, times, l0, loss, failed = self._cached(("rollout", every), build)(x)
+        inv = np.empty_like(self._perm)
+        inv[self._perm] = np.arange(len(self._perm))
+        r = self.robot
+        return LocomotionRollout(
+            name=self.name, positions=np.asarray(xs), times=np.asarray(times) * self.config.physics.dt,
+            springs=np.stack([r.a, r.b], axis=1), actuated=np.asarray(r.actuated), rest_length=np.asarray(l0)[inv],
+            ground=float(self.config.physics.ground), diverged=bool(failed), loss=float(loss),
+        )
 
 
 def _factory(name):
     def make_task(cfg: LocomotionConfig) -> LocomotionTask:
-        return LocomotionTask(lattice_robot(ROBOT_CELLS[name]), cfg, name=name)
+        return LocomotionTask(lattice_robot(ROBOT_CELLS[name]), cfg, name=name, info=ROBOT_INFO[name])
 
     return make_task
 

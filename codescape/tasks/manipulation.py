@@ -1,10 +1,10 @@
-"""Manipulation co-design tasks (paper section "Manipulation"; spec ``manipulation.md``).
+"""Manipulation co-design tasks (paper section "Manipulation"; ``docs/physics-manipulation.md``).
 
 Two soft ladder fingers hang from mounts on either side of a rigid ellipse that
 rests on the ground between two walls; they must turn it to ``theta_target``
 (90 degrees for Manipulation_216, 180 for Manipulation_320) and hold it while
 random torques act on it in the second half of the run. Physics:
-:mod:`codescape.tasks.pbd`.
+:mod:`codescape.physics.pbd`.
 
 Design vector (normalised box; finger 0 = left, finger 1 = right)::
 
@@ -32,7 +32,7 @@ Environments (``n_envs`` = 20, drawn once from ``env_seed``): semi-major axis
 ground, theta_0 = 0; from step ``T / 2`` on a piecewise-constant torque re-drawn
 every 100 steps from ``U(-4 M g, 4 M g)``.
 
-Loss = mean over environments of ``theta_err^2 + f_contact`` with
+Loss, Eq. (2): the mean over environments of ``theta_err^2 + f_contact`` with
 ``theta_err = theta_target - theta_T`` (theta unwrapped: it is integrated, never
 wrapped) and ``f_contact`` = sum over fingers of the smallest finger-object
 signed distance (surface gap) at ``T``. Out-of-box coordinates are clipped; a
@@ -42,26 +42,28 @@ non-finite loss becomes ``diverged_loss`` with zero gradient.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import partial
-from typing import NamedTuple
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import pbd
-from ._scan import checkpointed_scan
-from .base import Task, register, subconfig
+from ..physics import ladder
+from ..physics import pbd
+from .base import Task, TaskInfo, register
 from .space import DesignSpace
 
 __all__ = ["ManipulationConfig", "ManipulationTask", "ManipulationRollout"]
 
-_PHYS = pbd.PBDConfig  # physics defaults live there, once
-
 SPECS = {
     "manipulation_216": dict(nb=14, keyframes=4, mount_height=False, target=math.pi / 2),
     "manipulation_320": dict(nb=21, keyframes=5, mount_height=True, target=math.pi),
+}
+
+#: The paper's population and region samples (sections "Benchmarks", "Sampling Gradients Across Regions").
+INFO = {
+    "manipulation_216": TaskInfo(population=500, region_samples=250, description="turn an ellipse 90 degrees"),
+    "manipulation_320": TaskInfo(population=500, region_samples=350, description="turn an ellipse 180 degrees"),
 }
 
 
@@ -74,21 +76,24 @@ class ManipulationConfig:
     value-and-grad runs in sequential sub-batches of ``vg_sub_batch`` designs
     per device (about 35 MB per design at the defaults), so a batch of 500 fits
     in a few GB.
+
+    Attributes:
+      steps: simulated positions ``T`` (``T - 1`` steps).
+      n_envs, env_seed: the environments (drawn once from the seed).
+      torque_scale: torques are uniform in ``+-torque_scale M |g|``.
+      torque_every: steps per piecewise-constant torque segment.
+      clearance: tip clearance above the ground (Manipulation_216; a design
+        parameter of Manipulation_320).
+      kappa_max: the curvature range is ``[-kappa_max, kappa_max]``.
+      diverged_loss: the finite loss of a failed design.
+      physics: the engine's :class:`~codescape.physics.pbd.Config` (``dt``,
+        ``damping``, ``gravity``, ``radius``, ``friction``, ``buckling``,
+        ``buckling_passes``, ``wall``, ``distal_blocks``, ``object_mass``).
     """
 
     steps: int = 2400
     n_envs: int = 20
     env_seed: int = 0
-    dt: float = _PHYS.dt
-    damping: float = _PHYS.damping
-    gravity: float = _PHYS.gravity
-    radius: float = _PHYS.radius
-    friction: float = _PHYS.friction
-    buckling: float = _PHYS.buckling
-    buckling_passes: int = _PHYS.buckling_passes
-    wall: float = _PHYS.wall
-    distal_blocks: int = _PHYS.distal_blocks
-    object_mass: float = _PHYS.object_mass
     torque_scale: float = 4.0
     torque_every: int = 100
     clearance: float = 0.5
@@ -98,23 +103,48 @@ class ManipulationConfig:
     vg_sub_batch: int = 25
     diverged_loss: float = 100.0
     batch_multiple: int = 1
+    physics: pbd.Config = field(default_factory=pbd.Config)
 
-    def physics(self) -> pbd.PBDConfig:
-        return subconfig(self, pbd.PBDConfig)
+    def __post_init__(self):
+        if self.steps < 4 or self.n_envs < 1:
+            raise ValueError(f"steps must be >= 4 and n_envs >= 1; got steps={self.steps}, n_envs={self.n_envs}")
+        if self.physics.wall - self.physics.radius < 5.85 + 0.55:
+            raise ValueError(
+                f"wall must be >= {5.85 + 0.55 + self.physics.radius:.2f}: the box lets a finger reach |x| = 6.4"
+            )
 
 
-class ManipulationRollout(NamedTuple):
-    """Attributes: ``fingers`` ``(T, P, 2, E)``; ``centre`` ``(T, 2, E)``; ``theta``
-    ``(T, E)``; ``torque`` ``(T, E)``; ``a``, ``b`` ``(E,)``; ``loss``; ``dt``."""
+@dataclass(frozen=True)
+class ManipulationRollout:
+    """All environments of one design, with what it takes to draw them.
 
+    Attributes:
+      name: the task's name.
+      fingers: ``(F, P, 2, E)`` particle positions of ``F`` frames.
+      centre: ``(F, 2, E)``; theta: ``(F, E)``; torque: ``(F, E)`` on the object.
+      times: ``(F,)`` time of each frame (s).
+      a, b: ``(E,)`` ellipse semi-axes.
+      springs: ``(S, 2)`` particle indices (creation order); upper: ``(S,)`` bool,
+        springs of a finger's upper half; fixed: ``(P,)`` bool, the mount rungs.
+      wall: the walls' ``|x|``; theta_target (rad); torque_max: the torque range.
+      loss: the design's loss.
+    """
+
+    name: str
     fingers: np.ndarray
     centre: np.ndarray
     theta: np.ndarray
     torque: np.ndarray
+    times: np.ndarray
     a: np.ndarray
     b: np.ndarray
+    springs: np.ndarray
+    upper: np.ndarray
+    fixed: np.ndarray
+    wall: float
+    theta_target: float
+    torque_max: float
     loss: float
-    dt: float
 
 
 class ManipulationTask(Task):
@@ -124,12 +154,8 @@ class ManipulationTask(Task):
         spec = SPECS[name]
         self.name = name
         self.config = cfg = config or ManipulationConfig()
-        if cfg.steps < 4 or cfg.n_envs < 1:
-            raise ValueError("steps must be >= 4 and n_envs >= 1")
-        if cfg.wall - cfg.radius < 5.85 + 0.55:
-            raise ValueError(f"wall must be >= {5.85 + 0.55 + cfg.radius:.2f}: the box lets a finger reach |x| = 6.4")
-        self.phys = cfg.physics()
-        self.ladder = pbd.Ladder(spec["nb"])
+        self.info = INFO[name]
+        self.ladder = ladder.Ladder(spec["nb"])
         self.K = spec["keyframes"]
         self.mount_height = spec["mount_height"]
         self.theta_target = spec["target"]
@@ -137,9 +163,13 @@ class ManipulationTask(Task):
         self.batch_multiple = int(cfg.batch_multiple)
         self.vg_sub_batch = int(cfg.vg_sub_batch)
         self.space = self._space()
-        self.keyframe_steps = np.array([(k + 1) * (cfg.steps // 2) / self.K for k in range(self.K)])
-        self.torque_start = cfg.steps // 2
-        self.upper = self.ladder.nb // 2
+        self.model = pbd.Model(
+            ladder=self.ladder,
+            keyframe_steps=np.array([(k + 1) * (cfg.steps // 2) / self.K for k in range(self.K)]),
+            upper=self.ladder.nb // 2,
+            torque_start=cfg.steps // 2,
+            torque_every=cfg.torque_every,
+        )
         self._envs()
 
     # ------------------------------------------------------------ layout
@@ -175,8 +205,8 @@ class ManipulationTask(Task):
         self.env_a = 2.0 * rng.uniform(0.85, 1.15, E)
         self.env_b = np.full(E, 1.2)
         self.env_x = rng.uniform(-0.4, 0.4, E)
-        n_seg = max(1, -(-(cfg.steps - self.torque_start) // cfg.torque_every))
-        tmax = cfg.torque_scale * self.phys.object_mass * abs(self.phys.gravity)
+        n_seg = max(1, -(-(cfg.steps - self.model.torque_start) // cfg.torque_every))
+        tmax = cfg.torque_scale * cfg.physics.object_mass * abs(cfg.physics.gravity)
         self.env_torque = rng.uniform(-tmax, tmax, (n_seg, E))
 
     def split(self, P):
@@ -209,8 +239,12 @@ class ManipulationTask(Task):
         pos = jnp.stack([xs, ys], axis=3)  # (2, nb+1, 2, 2 coords, B)
         return pos.reshape(lad.n_particles, 2, -1)
 
-    def scene_and_state(self, X):
-        """Scene and initial state for designs ``X`` ``(B, dim)``: trailing axis N = B x E."""
+    def to_params(self, X):
+        """Engine parameters and initial state for designs ``X`` ``(B, dim)``: trailing axis N = B x E.
+
+        Returns ``(params, state, bad)``; ``bad`` ``(B,)`` flags rows with
+        non-finite entries (replaced by the box centre); rows are clipped to the box.
+        """
         cfg, lad = self.config, self.ladder
         bad = ~jnp.all(jnp.isfinite(X), axis=1)
         X = jnp.where(bad[:, None], 0.0, jnp.clip(X, -1.0, 1.0))
@@ -224,81 +258,69 @@ class ManipulationTask(Task):
         rest = jnp.sqrt(jnp.sum(dvec**2, axis=1))
         tri = lad.triangles()
         p1, p2, p3 = x0[tri[:, 0]], x0[tri[:, 1]], x0[tri[:, 2]]
-        area = 0.5 * pbd.cross2(p2[:, 0] - p1[:, 0], p2[:, 1] - p1[:, 1], p3[:, 0] - p1[:, 0], p3[:, 1] - p1[:, 1])
+        area = 0.5 * ladder.cross2(p2[:, 0] - p1[:, 0], p2[:, 1] - p1[:, 1], p3[:, 0] - p1[:, 0], p3[:, 1] - p1[:, 1])
         W = jnp.concatenate([parts["w"][:, :1], parts["w"]], axis=1)
         wmean = 0.5 * (W[:, :-1] + W[:, 1:])
         E = cfg.n_envs
         rep = lambda a: jnp.repeat(a, E, axis=-1)  # design-major: n = b * E + e
         B = X.shape[0]
         tile = lambda a: jnp.tile(jnp.asarray(a, X.dtype), (B,))
-        dtype = X.dtype
-        scene = pbd.Scene(
+        params = pbd.Params(
             k=rep(k_sim), rest=rep(rest), l0=rep(parts["l0"]), w=rep(wmean), kappa=rep(parts["kappa"]),
             a=tile(self.env_a), b=tile(self.env_b),
-            torque=jnp.tile(jnp.asarray(self.env_torque, dtype), (1, B)), rest_area=rep(area),
+            torque=jnp.tile(jnp.asarray(self.env_torque, X.dtype), (1, B)), rest_area=rep(area),
         )
-        N = B * E
-        obj = pbd.ObjectState(
-            c=jnp.stack([tile(self.env_x), tile(self.env_b)]), theta=jnp.zeros(N, dtype),
-            v=jnp.zeros((2, N), dtype), omega=jnp.zeros(N, dtype),
-        )
-        xN = rep(x0)
-        state = pbd.PBDState(x=xN, v=jnp.zeros_like(xN), obj=obj)
-        (scene, state) = jax.lax.optimization_barrier((scene, state))
-        return scene, state, bad
+        state = pbd.init(rep(x0), jnp.stack([tile(self.env_x), tile(self.env_b)]))
+        (params, state) = jax.lax.optimization_barrier((params, state))
+        return params, state, bad
 
-    def _step(self, scene):
-        kw = dict(keyframe_steps=self.keyframe_steps, upper=self.upper, torque_start=self.torque_start,
-                  torque_every=self.config.torque_every)
-        return lambda s, t: pbd.step(self.ladder, self.phys, scene, s, t, **kw)
-
-    def env_losses(self, scene, state):
-        """``(N,)`` per-environment ``theta_err^2 + f_contact``."""
+    def env_losses(self, params: pbd.Params, state: pbd.State):
+        """``(N,)`` per-environment ``theta_err^2 + f_contact`` (the summand of Eq. (2))."""
         err = self.theta_target - state.obj.theta
-        d, _ = pbd.ellipse_sdf(state.x, state.obj.c, state.obj.theta, scene.a, scene.b)
+        d, _ = ladder.ellipse_sdf(state.x, state.obj.c, state.obj.theta, params.a, params.b)
         n = self.ladder.n_particles // 2
-        gap = d - self.phys.radius
+        gap = d - self.config.physics.radius
         contact = jnp.min(gap[:n], axis=0) + jnp.min(gap[n:], axis=0)
         return err**2 + contact
 
-    def _batch_loss(self, X):
-        scene, state, bad = self.scene_and_state(X)
-        cfg = self.config
-        final = checkpointed_scan(self._step(scene), state, cfg.steps - 1, cfg.checkpoint_every, cfg.checkpoint_group)
-        per_env = self.env_losses(scene, final).reshape(X.shape[0], cfg.n_envs)
+    def _loss(self, params, final: pbd.State, bad, B: int):
+        """Eq. (2): the mean over environments; failed designs get ``worst_loss`` (zero gradient)."""
+        per_env = self.env_losses(params, final).reshape(B, self.config.n_envs)
         loss = jnp.mean(per_env, axis=1)
-        ok = jnp.isfinite(loss) & ~bad
-        return jnp.where(ok, jnp.where(ok, loss, 0.0), jnp.asarray(self.worst_loss, X.dtype))
+        ok = jnp.isfinite(loss) & ~bad & ~jnp.any(final.diverged.reshape(B, -1), axis=1)
+        return jnp.where(ok, jnp.where(ok, loss, 0.0), jnp.asarray(self.worst_loss, loss.dtype))
 
-    def rollout(self, x, every: int = 1) -> ManipulationRollout:
-        """All environments of one design; frames every ``every`` steps."""
-        x = jnp.asarray(x)
-        if x.shape != (self.dim,):
-            raise ValueError(f"{self.name}: design must have shape ({self.dim},); got {x.shape}")
-        scene, state, _ = self.scene_and_state(x[None])
-        step = self._step(scene)
+    def _batch_loss(self, X):
+        params, state, bad = self.to_params(X)
+        cfg = self.config
+        final = pbd.simulate(self.model, cfg.physics, params, state, cfg.steps - 1, cfg.checkpoint_every,
+                             cfg.checkpoint_group)
+        return self._loss(params, final, bad, X.shape[0])
 
-        @partial(jax.jit, static_argnums=2)
-        def run(s, t0, n):
-            return jax.lax.fori_loop(0, n, lambda i, s: step(s, t0 + i), s)
+    def rollout(self, x, frames: int | None = None) -> ManipulationRollout:
+        """All environments of one design; about ``frames`` frames (None: every step)."""
+        x = self._check_design(x)
+        cfg, n = self.config, self.config.steps - 1
+        every = 1 if not frames else max(1, n // max(int(frames), 1))
 
-        def torque(t):  # the torque acting at a frame's step
-            return pbd.torque_at(scene.torque, t, self.torque_start, self.config.torque_every)
+        def build():
+            def fn(x):
+                params, state, bad = self.to_params(x[None])
+                traj, times, final = pbd.trajectory(self.model, cfg.physics, params, state, n, every)
+                tau = jax.vmap(lambda t: pbd.torque_at(params.torque, t, self.model.torque_start, cfg.torque_every))(times)
+                return traj.x, traj.obj.c, traj.obj.theta, tau, times, self._loss(params, final, bad, 1)[0]
 
-        frames_x, frames_c, frames_th, frames_tau = [state.x], [state.obj.c], [state.obj.theta], [torque(0)]
-        t, n_trans = 0, self.config.steps - 1
-        while t < n_trans:
-            n = min(every, n_trans - t)
-            state = run(state, t, n)
-            t += n
-            frames_x.append(state.x)
-            frames_c.append(state.obj.c)
-            frames_th.append(state.obj.theta)
-            frames_tau.append(torque(t))
-        loss = float(jnp.mean(self.env_losses(scene, state)))
+            return jax.jit(fn)
+
+        xs, c, th, tau, times, loss = self._cached(("rollout", every), build)(x)
+        creation = self.ladder.creation_springs()
+        block = np.array([s[4] for s in creation])
         return ManipulationRollout(
-            np.asarray(jnp.stack(frames_x)), np.asarray(jnp.stack(frames_c)), np.asarray(jnp.stack(frames_th)),
-            np.asarray(jnp.stack(frames_tau)), self.env_a, self.env_b, loss, self.phys.dt * every,
+            name=self.name, fingers=np.asarray(xs), centre=np.asarray(c), theta=np.asarray(th),
+            torque=np.asarray(tau), times=np.asarray(times) * cfg.physics.dt, a=self.env_a, b=self.env_b,
+            springs=np.array([(s[0], s[1]) for s in creation]), upper=block < self.model.upper,
+            fixed=self.ladder.fixed(), wall=float(cfg.physics.wall), theta_target=float(self.theta_target),
+            torque_max=float(np.abs(self.env_torque).max()), loss=float(loss),
         )
 
 

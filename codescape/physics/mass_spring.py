@@ -1,21 +1,31 @@
-"""Differentiable 2-D mass-spring simulator (DiffTaichi's ``mass_spring.py`` physics).
+"""Differentiable 2-D mass-spring engine (DiffTaichi's ``mass_spring.py`` physics).
 
-The physics, step by step (``../shared/spec/locomotion.md``):
+The physics, step by step (``docs/physics-locomotion.md`` has the full account):
 
 * spring force ``F = k (l - l0_t) d / l`` with ``d = x_a - x_b``,
-  ``l = |d| + 1e-4``; ``-F`` acts on ``a`` and ``+F`` on ``b``; unit masses;
+  ``l = |d| + 1e-4``; ``-F`` acts on ``a`` and ``+F`` on ``b``;
 * actuators: ``l0_t = l0 (1 + A sin(omega t + phi))`` with ``t`` in seconds;
 * semi-implicit Euler: ``v <- gamma v + dt (g + F / m)``, then ``x <- x + dt v``;
 * ground ``y = ground``: if the step would take a mass below the ground while its
   vertical velocity is below ``-1e-4``, it moves only until the time of impact
   ``toi = -(y - ground) / v_y`` and both velocity components become zero;
-* ``T`` positions ``x_0 .. x_{T-1}``: step ``t`` uses actuation time ``t dt``.
+* step ``t`` uses actuation time ``t dt`` and maps ``x_t`` to ``x_{t+1}``.
+
+The interface every engine in :mod:`codescape.physics` shares:
+
+* :class:`Config`: static settings (Python values);
+* :class:`Model`: the static topology (point masses and springs);
+* :class:`Params`: what a design sets (rest lengths, stiffnesses, actuation),
+  traced arrays;
+* :class:`State`: positions, velocities and the ``diverged`` flag;
+* ``init(model, batch) -> State``, ``step(model, cfg, params, state, t) -> State``,
+  ``simulate`` (memory-bounded) and ``trajectory`` (frames), both over the shared
+  loops of :mod:`codescape.physics.scan`.
 
 Layout, chosen for speed on CPU and GPU alike: the batch of designs is the
 *trailing* axis of every array (positions are ``(n_nodes, 2, B)``, spring
-parameters ``(n_springs, B)``), the spring-to-mass scatter is one
-``segment_sum``, and reverse mode stores only the state at the start of each
-chunk of ``checkpoint_every`` steps (``jax.checkpoint`` over the chunk).
+parameters ``(n_springs, B)``) and the spring-to-mass scatter is one
+``segment_sum``.
 
 Divergence: explicit springs can blow up. A design is flagged *diverged* at the
 first step where any spring is longer than ``divergence_ratio`` times its
@@ -29,59 +39,50 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._scan import checkpointed_scan
+from . import scan
 
-__all__ = ["MassSpringConfig", "Robot", "SimState", "Design", "init", "step", "simulate", "rollout"]
+__all__ = ["Config", "Model", "Params", "State", "init", "step", "finalize", "simulate", "trajectory", "fast_sin"]
 
 
 @dataclass(frozen=True)
-class MassSpringConfig:
-    """Static simulator settings; the defaults are the paper's.
+class Config:
+    """Static engine settings; the defaults are the paper's.
 
     Attributes:
       dt: time step (s).
-      steps: number of positions ``T`` (``T - 1`` transitions).
       damping: velocity factor ``gamma`` applied every step.
       gravity: vertical acceleration (length units / s^2).
       ground: height of the ground line.
       contact: enable time-of-impact ground contact.
       divergence_ratio: a spring longer than this times its nominal length marks
         the design as diverged (random designs stay below 2.3x).
-      checkpoint_every: steps per ``jax.checkpoint`` chunk in reverse mode.
       fast_sin: use a range-reduced odd polynomial for ``sin`` (max abs error
         about 6e-8, below float32 resolution; XLA:CPU's ``sin`` is slow). Set
         False to use ``jnp.sin``.
     """
 
     dt: float = 0.004
-    steps: int = 2048
     damping: float = 0.96
     gravity: float = -4.8
     ground: float = 0.1
     contact: bool = True
     divergence_ratio: float = 3.0
-    checkpoint_every: int = 2
     fast_sin: bool = True
 
     def __post_init__(self):
-        if self.steps < 2:
-            raise ValueError(f"steps must be >= 2, got {self.steps}")
         if self.dt <= 0:
             raise ValueError(f"dt must be > 0, got {self.dt}")
-        if self.checkpoint_every < 1:
-            raise ValueError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
         if not 0 < self.damping <= 1:
             raise ValueError(f"damping must lie in (0, 1], got {self.damping}")
 
 
 @dataclass(frozen=True, eq=False)
-class Robot:
+class Model:
     """A robot's static topology: point masses and springs.
 
     Attributes:
@@ -102,7 +103,7 @@ class Robot:
     mass: np.ndarray
 
     @staticmethod
-    def from_lists(points, springs, mass=None) -> "Robot":
+    def from_lists(points, springs, mass=None) -> "Model":
         """Build from DiffTaichi-style lists.
 
         Args:
@@ -127,7 +128,7 @@ class Robot:
         m = np.ones(n) if mass is None else np.asarray(mass, dtype=np.float64).reshape(n)
         if np.any(rest <= 0) or np.any(stiff <= 0) or np.any(m <= 0):
             raise ValueError("rest lengths, stiffnesses and masses must be positive")
-        return Robot(pts, a, b, rest, stiff, act, m)
+        return Model(pts, a, b, rest, stiff, act, m)
 
     @property
     def n_nodes(self) -> int:
@@ -151,21 +152,23 @@ class Robot:
         """True if springs ``0 .. n_act-1`` are exactly the actuators (the fast path)."""
         return bool(np.all(self.actuated[: self.n_actuators]))
 
-    def actuators_first_order(self) -> tuple["Robot", np.ndarray]:
+    def actuators_first_order(self) -> tuple["Model", np.ndarray]:
         """The same robot with actuators renumbered first (stable), and the permutation.
 
-        Returns ``(robot2, perm)`` with ``robot2`` spring ``i`` = spring ``perm[i]``
+        Returns ``(model2, perm)`` with ``model2`` spring ``i`` = spring ``perm[i]``
         of ``self``; the simulation is identical, only faster.
         """
         perm = np.concatenate([np.flatnonzero(self.actuated), np.flatnonzero(~self.actuated)])
-        r = Robot(
+        r = Model(
             self.points, self.a[perm], self.b[perm], self.rest_length[perm],
             self.stiffness[perm], self.actuated[perm], self.mass,
         )
         return r, perm
 
 
-class Design(NamedTuple):
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Params:
     """Physical design parameters, batch trailing.
 
     Attributes:
@@ -185,8 +188,8 @@ class Design(NamedTuple):
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
-class SimState:
-    """Simulator state, batch trailing.
+class State:
+    """Engine state, batch trailing.
 
     Attributes:
       x: ``(N, 2, B)`` positions.
@@ -218,10 +221,10 @@ def fast_sin(x):
     return r * p
 
 
-def init(robot: Robot, batch: int, dtype=jnp.float32) -> SimState:
-    """Rest state: nodes at ``robot.points``, zero velocity, not diverged."""
-    x = jnp.broadcast_to(jnp.asarray(robot.points, dtype)[:, :, None], (robot.n_nodes, 2, batch))
-    return SimState(
+def init(model: Model, batch: int, dtype=jnp.float32) -> State:
+    """Rest state: nodes at ``model.points``, zero velocity, not diverged."""
+    x = jnp.broadcast_to(jnp.asarray(model.points, dtype)[:, :, None], (model.n_nodes, 2, batch))
+    return State(
         x=x,
         v=jnp.zeros_like(x),
         diverged=jnp.zeros((batch,), bool),
@@ -229,51 +232,51 @@ def init(robot: Robot, batch: int, dtype=jnp.float32) -> SimState:
     )
 
 
-def _spring_lengths(robot: Robot, x):
-    ends = x[np.concatenate([robot.a, robot.b])]  # one gather: (2S, 2, B)
-    d = ends[: robot.n_springs] - ends[robot.n_springs :]  # (S, 2, B)
+def _spring_lengths(model: Model, x):
+    ends = x[np.concatenate([model.a, model.b])]  # one gather: (2S, 2, B)
+    d = ends[: model.n_springs] - ends[model.n_springs :]  # (S, 2, B)
     length = jnp.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2) + 1e-4
     return d, length
 
 
-def _strain_check(robot: Robot, cfg: MassSpringConfig, length, state: SimState):
-    inv_nom = jnp.asarray(1.0 / robot.rest_length, length.dtype)[:, None]
+def _strain_check(model: Model, cfg: Config, length, state: State):
+    inv_nom = jnp.asarray(1.0 / model.rest_length, length.dtype)[:, None]
     ratio = jnp.max(jax.lax.stop_gradient(length) * inv_nom, axis=0)  # (B,)
     bad = ~(ratio <= cfg.divergence_ratio)  # catches NaN too
     return state.diverged | bad, jnp.maximum(state.max_ratio, jnp.where(bad, state.max_ratio, ratio))
 
 
-def step(robot: Robot, cfg: MassSpringConfig, design: Design, state: SimState, t) -> SimState:
+def step(model: Model, cfg: Config, params: Params, state: State, t) -> State:
     """One transition ``x_t -> x_{t+1}``; ``t`` is the integer step index."""
     dtype = state.x.dtype
     dt = cfg.dt
-    d, length = _spring_lengths(robot, state.x)
-    diverged, max_ratio = _strain_check(robot, cfg, length, state)
+    d, length = _spring_lengths(model, state.x)
+    diverged, max_ratio = _strain_check(model, cfg, length, state)
 
-    n_act = robot.n_actuators
+    n_act = model.n_actuators
     if n_act:
-        phase = design.omega * (jnp.asarray(t, dtype) * dt) + design.phi
+        phase = params.omega * (jnp.asarray(t, dtype) * dt) + params.phi
         s = fast_sin(phase) if cfg.fast_sin else jnp.sin(phase)
-        act = design.A * s  # (n_act, B)
-        if robot.actuators_first:
-            target = jnp.concatenate([design.l0[:n_act] * (1 + act), design.l0[n_act:]], axis=0)
+        act = params.A * s  # (n_act, B)
+        if model.actuators_first:
+            target = jnp.concatenate([params.l0[:n_act] * (1 + act), params.l0[n_act:]], axis=0)
         else:
             # Row n_act is the passive springs' zero actuation.
-            slot = np.full(robot.n_springs, n_act)
-            slot[robot.actuator_springs] = np.arange(n_act)
+            slot = np.full(model.n_springs, n_act)
+            slot[model.actuator_springs] = np.arange(n_act)
             act = jnp.concatenate([act, jnp.zeros_like(act[:1])], axis=0)[slot]
-            target = design.l0 * (1 + act)
+            target = params.l0 * (1 + act)
     else:
-        target = design.l0
-    f = design.k * (length - target) / length  # (S, B)
+        target = params.l0
+    f = params.k * (length - target) / length  # (S, B)
     force = f[:, None, :] * d  # (S, 2, B): force on b; -force on a
     node_force = jax.ops.segment_sum(
         jnp.concatenate([-force, force], axis=0),
-        np.concatenate([robot.a, robot.b]),
-        num_segments=robot.n_nodes,
+        np.concatenate([model.a, model.b]),
+        num_segments=model.n_nodes,
         indices_are_sorted=False,
     )
-    inv_m = jnp.asarray(1.0 / robot.mass, dtype)[:, None, None]
+    inv_m = jnp.asarray(1.0 / model.mass, dtype)[:, None, None]
     g = jnp.asarray([0.0, cfg.gravity], dtype)[None, :, None]
     v = cfg.damping * state.v + dt * (g + node_force * inv_m)
     x_free = state.x + dt * v
@@ -287,7 +290,7 @@ def step(robot: Robot, cfg: MassSpringConfig, design: Design, state: SimState, t
     else:
         x_new = x_free
     frozen = diverged[None, None, :]
-    return SimState(
+    return State(
         x=jnp.where(frozen, state.x, x_new),
         v=jnp.where(frozen, state.v, v),
         diverged=diverged,
@@ -295,40 +298,33 @@ def step(robot: Robot, cfg: MassSpringConfig, design: Design, state: SimState, t
     )
 
 
-def _finalise(robot: Robot, cfg: MassSpringConfig, state: SimState) -> SimState:
-    _, length = _spring_lengths(robot, state.x)
-    diverged, max_ratio = _strain_check(robot, cfg, length, state)
+def finalize(model: Model, cfg: Config, state: State) -> State:
+    """The strain check of the last state (``step`` checks the state it starts from)."""
+    _, length = _spring_lengths(model, state.x)
+    diverged, max_ratio = _strain_check(model, cfg, length, state)
     return dataclasses.replace(state, diverged=diverged, max_ratio=max_ratio)
 
 
-def simulate(robot: Robot, cfg: MassSpringConfig, design: Design, state: SimState | None = None) -> SimState:
-    """Run ``cfg.steps - 1`` transitions and return the final state (memory-bounded).
+def simulate(model: Model, cfg: Config, params: Params, n_steps: int, state: State | None = None,
+             checkpoint_every: int = 2) -> State:
+    """``n_steps`` transitions from ``state`` (default :func:`init`), then :func:`finalize`.
 
-    Reverse mode stores the state once per chunk of ``cfg.checkpoint_every``
-    steps and recomputes inside the chunk.
+    Memory-bounded reverse mode: the state is stored once per chunk of
+    ``checkpoint_every`` steps (:func:`codescape.physics.scan.simulate`).
     """
-    batch = design.l0.shape[-1]
     if state is None:
-        state = init(robot, batch, design.l0.dtype)
-    state = checkpointed_scan(
-        lambda s, t: step(robot, cfg, design, s, t), state, cfg.steps - 1, cfg.checkpoint_every
-    )
-    return _finalise(robot, cfg, state)
+        state = init(model, params.l0.shape[-1], params.l0.dtype)
+    state = scan.simulate(lambda s, t: step(model, cfg, params, s, t), state, n_steps, checkpoint_every)
+    return finalize(model, cfg, state)
 
 
-def rollout(robot: Robot, cfg: MassSpringConfig, design: Design):
-    """Full trajectory, for rendering and analysis.
+def trajectory(model: Model, cfg: Config, params: Params, n_steps: int, every: int = 1):
+    """Frames of a run from :func:`init` (:func:`codescape.physics.scan.trajectory`).
 
     Returns:
-      ``(positions, final_state)`` with positions of shape ``(T, N, 2, B)``.
+      ``(frames, times, final)``: ``frames.x`` is ``(n_frames, N, 2, B)``;
+      ``final`` has been through :func:`finalize`.
     """
-    batch = design.l0.shape[-1]
-    state = init(robot, batch, design.l0.dtype)
-
-    def body(s, t):
-        s2 = step(robot, cfg, design, s, t)
-        return s2, s2.x
-
-    final, xs = jax.lax.scan(body, state, jnp.arange(cfg.steps - 1))
-    xs = jnp.concatenate([state.x[None], xs], axis=0)
-    return xs, _finalise(robot, cfg, final)
+    state = init(model, params.l0.shape[-1], params.l0.dtype)
+    frames, times, final = scan.trajectory(lambda s, t: step(model, cfg, params, s, t), state, n_steps, every)
+    return frames, times, finalize(model, cfg, final)

@@ -1,0 +1,29 @@
+"""``codescape evaluate``: the loss of a design (default: the nominal one), optionally rendered."""
+
+from __future__ import annotations
+
+from .options import add_set, add_task, make_task, parse_sets
+
+
+def add_parser(p):
+    add_task(p)
+    p.add_argument("--design", help="design file (.npz with 'x', .npy, .json, .txt); default: box centre")
+    add_set(p)
+    p.add_argument("--out", help="render to this file (.gif, .png, .pdf, .svg)")
+    p.set_defaults(fn=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from .. import io as cio
+    from ..render import render
+
+    task = make_task(args.task, parse_sets(args.set))
+    x = np.zeros(task.dim) if args.design is None else cio.load_design(args.design, task.dim)
+    x = task.space.check(x)
+    loss = float(task.loss(x))
+    print(f"{task.name}: loss {loss:.6f}  (design: {'nominal (box centre)' if args.design is None else args.design})")
+    if args.out:
+        print(f"wrote {render(task, x, args.out)}")
+    return 0

@@ -1,0 +1,65 @@
+"""``codescape optimize``: one search run, written to a run directory."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from .options import add_set, add_task, parse_sets, split_sets
+
+
+def add_parser(p):
+    from ..optim import names
+
+    add_task(p)
+    p.add_argument("--algo", default="gc-pfo", help=f"algorithm: {', '.join(names())}")
+    p.add_argument("--budget", type=int, default=25_000, help="loss evaluations (default 25000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--population", type=int, default=None,
+                   help="candidates per iteration (default: the task's, 250 for locomotion_84, else 500)")
+    add_set(p, help="an algorithm hyperparameter (sigma=0.1) or a task configuration key (steps=400); repeatable")
+    p.add_argument("--restarts", action="store_true", help="restart on stagnation (10 iterations) or after 250 iterations")
+    p.add_argument("--out", default=None, help="output directory (default runs/<task>-<algo>-seed<seed>)")
+    p.add_argument("--resume", action="store_true", help="continue a killed run from its checkpoint in --out")
+    p.add_argument("--checkpoint-every", type=int, default=5)
+    p.add_argument("--no-render", action="store_true", help="skip rendering the best design")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(fn=run)
+
+
+def run(args) -> int:
+    from .. import optim, tasks
+    from ..runs import RunDir
+
+    if args.algo not in optim.names():
+        raise ValueError(f"unknown algorithm {args.algo!r}; valid algorithms: {', '.join(optim.names())}")
+    hp, task_cfg = split_sets(args.algo, parse_sets(args.set))
+    try:
+        task = tasks.make(args.task, **task_cfg)
+    except ValueError as e:
+        if "unknown key" not in str(e):
+            raise
+        valid_hp = sorted(set(optim.hyperparameters(args.algo)) - {"population", "iterations"})
+        raise ValueError(f"{e}; or an algorithm hyperparameter of {args.algo}: {', '.join(valid_hp)}") from None
+    out = Path(args.out or f"runs/{task.name}-{args.algo}-seed{args.seed}")
+    if RunDir(out).has_checkpoint() and not args.resume:
+        raise ValueError(f"{out} holds a run already; pass --resume to continue it or choose another --out")
+    t0 = time.perf_counter()
+    res = optim.optimize(
+        task, args.algo, budget=args.budget, seed=args.seed, population=args.population,
+        restarts=args.restarts, out=out, resume=args.resume, checkpoint_every=args.checkpoint_every,
+        progress=not args.quiet, **hp,
+    )
+    print(f"{task.name} / {args.algo} / seed {args.seed}: best loss {res.best_loss:.6f} after "
+          f"{res.evaluations} evaluations ({time.perf_counter() - t0:.1f} s)")
+    print(f"wrote {out}/config.json (configuration, seed, versions), {out}/history.csv (one row per iteration),")
+    print(f"      {out}/best.npz (x: best design in [-1, 1]^{task.dim}, loss), {out}/checkpoint.npz (for --resume)")
+    if not args.no_render:
+        from ..render import render
+
+        try:
+            path = render(task, res.best_x, out / "best.gif")
+            print(f"      {path} (the best design moving)")
+        except ValueError as e:  # task without a renderer
+            print(f"      (no rendering: {e})")
+    return 0

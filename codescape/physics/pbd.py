@@ -1,0 +1,328 @@
+"""Soft ladder fingers and a rigid ellipse: explicit springs plus position-based dynamics.
+
+One step (``docs/physics-manipulation.md`` has the full account and every choice):
+
+1. :func:`integrate_fingers`: spring forces towards the curvature-dependent rest
+   lengths, gravity, velocity damping, semi-implicit Euler prediction of the
+   finger particles (the mount rungs stay fixed);
+2. :func:`predict_object`: the ellipse's free motion under gravity, damping and
+   the environment's torque;
+3. :func:`project_object_contacts`: finger particles out of the ellipse (its
+   approximate signed distance), correction and friction shared by inverse
+   mass and inertia;
+4. :func:`project_finger_contacts`: the two fingers' distal particles apart;
+5. :func:`project_particle_environment`: particles above the ground (with
+   friction) and inside the walls;
+6. :func:`project_object_environment`: the ellipse above the ground and inside
+   the walls (rigid contact at its support point, with friction);
+7. :func:`project_buckling`: Jacobi passes keep each block triangle's signed
+   area above ``buckling`` x its rest area;
+8. velocities from positions, ``(x_new - x_old) / dt``; the ``diverged`` flag.
+
+The interface every engine in :mod:`codescape.physics` shares: :class:`Config`
+(static settings), :class:`Model` (static topology and schedules),
+:class:`Params` (what a design and an environment set, traced arrays),
+:class:`State` (with a ``diverged`` flag), ``init``, ``step``, ``simulate``,
+``trajectory``.
+
+Layout: batch trailing (``(n_particles, 2, N)``) with ``N`` = designs x
+environments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import scan
+from .ladder import Ladder, cross2, curvature, ellipse_sdf, rest_lengths, support_point
+
+__all__ = [
+    "Config", "Model", "Params", "ObjectState", "State", "init", "step", "simulate", "trajectory", "torque_at",
+    "integrate_fingers", "predict_object", "project_object_contacts", "project_finger_contacts",
+    "project_particle_environment", "project_object_environment", "project_buckling",
+]
+
+
+@dataclass(frozen=True)
+class Config:
+    """Static physics settings (units: the nominal block width = 1; seconds).
+
+    Attributes:
+      dt, damping, gravity: integration (gravity 2.0 units/s^2: at 9.81 the
+        fingers' curl falls short).
+      radius: particle contact radius.
+      friction: Coulomb-like coefficient (tangential correction <= mu x penetration).
+      buckling: minimum block-triangle area as a fraction of its rest area.
+      buckling_passes: Jacobi passes of the buckling projection (one is not strict).
+      wall: side walls at x = +-wall.
+      distal_blocks: blocks per finger tested for finger-finger contact.
+      object_mass: ellipse mass (inertia M (a^2 + b^2) / 4).
+    """
+
+    dt: float = 0.004
+    damping: float = 0.98
+    gravity: float = -2.0
+    radius: float = 0.05
+    friction: float = 0.8
+    buckling: float = 0.2
+    buckling_passes: int = 2
+    wall: float = 6.5
+    distal_blocks: int = 4
+    object_mass: float = 20.0
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    """Static topology and schedules of one scene.
+
+    Attributes:
+      ladder: the two fingers' :class:`~codescape.physics.ladder.Ladder`.
+      keyframe_steps: ``(K,)`` steps of the curvature keyframes (an implicit 0 at t = 0).
+      upper: blocks ``0 .. upper - 1`` (from the mount) form a finger's upper half.
+      torque_start: first step with an external torque on the object.
+      torque_every: steps per piecewise-constant torque segment.
+    """
+
+    ladder: Ladder
+    keyframe_steps: np.ndarray
+    upper: int
+    torque_start: int
+    torque_every: int
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Params:
+    """Per-sample (trailing axis N) parameters of one simulation.
+
+    Attributes:
+      k: ``(S, N)`` stiffness, simulation order.
+      rest: ``(S, N)`` straight rest lengths, simulation order.
+      l0, w: ``(2, nb, N)`` block lengths and mean widths.
+      kappa: ``(2, 2, K, N)`` keyframe curvatures (finger, half, keyframe).
+      a, b: ``(N,)`` ellipse semi-axes.
+      torque: ``(n_seg, N)`` torque of each segment after ``torque_start``.
+      rest_area: ``(4 nb, N)`` signed rest areas of the block triangles.
+    """
+
+    k: jax.Array
+    rest: jax.Array
+    l0: jax.Array
+    w: jax.Array
+    kappa: jax.Array
+    a: jax.Array
+    b: jax.Array
+    torque: jax.Array
+    rest_area: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class ObjectState:
+    """Rigid ellipse: centre ``c`` (2, N), angle ``theta`` (N, unwrapped), velocities."""
+
+    c: jax.Array
+    theta: jax.Array
+    v: jax.Array
+    omega: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class State:
+    """Fingers ``x``, ``v``: ``(n_particles, 2, N)``; the object; ``diverged`` ``(N,)``
+    (set once any coordinate of the sample was not finite)."""
+
+    x: jax.Array
+    v: jax.Array
+    obj: ObjectState
+    diverged: jax.Array
+
+
+def init(x0, c0) -> State:
+    """Rest state: fingers at ``x0`` ``(P, 2, N)``, the object at centre ``c0`` ``(2, N)``, angle 0."""
+    N = x0.shape[-1]
+    obj = ObjectState(c=c0, theta=jnp.zeros(N, x0.dtype), v=jnp.zeros((2, N), x0.dtype), omega=jnp.zeros(N, x0.dtype))
+    return State(x=x0, v=jnp.zeros_like(x0), obj=obj, diverged=jnp.zeros((N,), bool))
+
+
+def torque_at(table, t, start: int, every: int):
+    """Torque ``(N,)`` on the object at step ``t``: zero before ``start``, then the
+    row of ``table`` ``(n_seg, N)`` for the current ``every``-step segment (the last held)."""
+    seg = jnp.clip((jnp.asarray(t) - start) // every, 0, table.shape[0] - 1)
+    return jnp.where(jnp.asarray(t) >= start, jax.lax.dynamic_index_in_dim(table, seg, keepdims=False), 0.0)
+
+
+def _fixed(ladder: Ladder):
+    return jnp.asarray(ladder.fixed())[:, None, None]
+
+
+def _inertia(cfg: Config, params: Params):
+    return cfg.object_mass * (params.a**2 + params.b**2) / 4
+
+
+def integrate_fingers(model: Model, cfg: Config, params: Params, state: State, t):
+    """Predicted particle positions ``(P, 2, N)``: springs, gravity, damping, Euler."""
+    ladder, dt, x, v = model.ladder, cfg.dt, state.x, state.v
+    a_idx, b_idx = ladder.sim_endpoints()
+    free = (~_fixed(ladder)).astype(x.dtype)
+    kappa = curvature(params, t, model.keyframe_steps, model.upper)
+    target = rest_lengths(params, kappa)
+    ends = x[np.concatenate([a_idx, b_idx])]
+    S = a_idx.shape[0]
+    d = ends[:S] - ends[S:]
+    length = jnp.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2) + 1e-6
+    f = params.k * (length - target) / length
+    force = f[:, None, :] * d
+    node_f = jax.ops.segment_sum(jnp.concatenate([-force, force]), np.concatenate([a_idx, b_idx]),
+                                 num_segments=ladder.n_particles)
+    g = jnp.asarray([0.0, cfg.gravity], x.dtype)[None, :, None]
+    v_new = (cfg.damping * v + dt * (g + node_f)) * free
+    return x + dt * v_new
+
+
+def predict_object(model: Model, cfg: Config, params: Params, obj: ObjectState, t):
+    """The ellipse's predicted centre ``(2, N)`` and angle ``(N,)``."""
+    dt = cfg.dt
+    tau = torque_at(params.torque, t, model.torque_start, model.torque_every)
+    v = cfg.damping * obj.v + dt * jnp.asarray([0.0, cfg.gravity], obj.c.dtype)[:, None]
+    omega = cfg.damping * obj.omega + dt * tau / _inertia(cfg, params)
+    return obj.c + dt * v, obj.theta + dt * omega
+
+
+def project_object_contacts(model: Model, cfg: Config, params: Params, state: State, p, c, th):
+    """Finger particles out of the ellipse, Jacobi; the object's share averaged over contacts.
+
+    Returns the corrected ``(p, c, th)``.
+    """
+    x, o, r, M = state.x, state.obj, cfg.radius, cfg.object_mass
+    inertia = _inertia(cfg, params)
+    fixed = _fixed(model.ladder)
+    dist, n = ellipse_sdf(p, c, th, params.a, params.b)  # (P, N), (P, 2, N)
+    pen = jnp.maximum(r - dist, 0.0) * (1 - fixed[:, 0, 0].astype(p.dtype))[:, None]
+    active = pen > 0
+    cp = p - dist[:, None, :] * n  # contact point on the surface
+    rx, ry = cp[:, 0] - c[0], cp[:, 1] - c[1]
+    rn = cross2(rx, ry, n[:, 0], n[:, 1])
+    w_obj = 1.0 / M + rn**2 / inertia
+    lam = pen / (1.0 + w_obj)
+    # friction: tangential motion of the particle relative to the surface point
+    rel = (p - x) - ((c - o.c)[None] + (th - o.theta)[None, None] * jnp.stack([-ry, rx], axis=1))
+    reln = jnp.sum(rel * n, axis=1)
+    tang = rel - reln[:, None] * n
+    tnorm = jnp.sqrt(jnp.sum(tang**2, axis=1) + 1e-12)
+    tdir = tang / tnorm[:, None]
+    rt = cross2(rx, ry, tdir[:, 0], tdir[:, 1])
+    w_obj_t = 1.0 / M + rt**2 / inertia
+    lam_t = jnp.where(active, jnp.minimum(tnorm, cfg.friction * pen) / (1.0 + w_obj_t), 0.0)
+    p = p + lam[:, None] * n - lam_t[:, None] * tdir
+    count = jnp.maximum(jnp.sum(active, axis=0), 1).astype(p.dtype)
+    dc = (-jnp.sum(lam[:, None] * n, axis=0) + jnp.sum(lam_t[:, None] * tdir, axis=0)) / M / count
+    dth = (-jnp.sum(lam * rn, axis=0) + jnp.sum(lam_t * rt, axis=0)) / inertia / count
+    return p, c + dc, th + dth
+
+
+def project_finger_contacts(model: Model, cfg: Config, p):
+    """Particle pairs of the two fingers' distal blocks pushed apart to ``2 radius``."""
+    ladder, r = model.ladder, cfg.radius
+    dist_idx = ladder.distal(cfg.distal_blocks)
+    i_idx = np.repeat(dist_idx[0], dist_idx.shape[1])
+    j_idx = np.tile(dist_idx[1], dist_idx.shape[1])
+    dd = p[i_idx] - p[j_idx]
+    dl = jnp.sqrt(jnp.sum(dd**2, axis=1) + 1e-12)
+    ppen = jnp.maximum(2 * r - dl, 0.0)
+    corr = (0.5 * ppen / dl)[:, None, :] * dd
+    return p + jax.ops.segment_sum(jnp.concatenate([corr, -corr]), np.concatenate([i_idx, j_idx]),
+                                   num_segments=ladder.n_particles)
+
+
+def project_particle_environment(model: Model, cfg: Config, state: State, p):
+    """Particles above the ground (friction capped at ``mu`` x depth) and inside the walls;
+    the mount rungs back to where they are fixed."""
+    x, r = state.x, cfg.radius
+    below = jnp.maximum(r - p[:, 1], 0.0)
+    dxg = p[:, 0] - x[:, 0]
+    fr = jnp.where(below > 0, jnp.clip(dxg, -cfg.friction * below, cfg.friction * below), 0.0)
+    px = jnp.clip(p[:, 0] - fr, -cfg.wall + r, cfg.wall - r)
+    py = p[:, 1] + below
+    p = jnp.stack([px, py], axis=1)
+    return jnp.where(_fixed(model.ladder), x, p)
+
+
+def project_object_environment(cfg: Config, params: Params, obj: ObjectState, c, th):
+    """The ellipse against the ground and both walls: rigid contact at its support point
+    in each plane's outward direction, with friction along the plane. Returns ``(c, th)``."""
+    M = cfg.object_mass
+    inertia = _inertia(cfg, params)
+    for dx_, dy_, lim in ((0.0, -1.0, 0.0), (1.0, 0.0, cfg.wall), (-1.0, 0.0, cfg.wall)):
+        s = support_point(c, th, params.a, params.b, dx_, dy_)
+        depth = jnp.maximum(s[0] * dx_ + s[1] * dy_ - lim, 0.0)  # beyond the plane
+        nx, ny = -dx_, -dy_  # push back
+        rx, ry = s[0] - c[0], s[1] - c[1]
+        rn = cross2(rx, ry, nx, ny)
+        w_normal = 1.0 / M + rn**2 / inertia
+        lam = depth / w_normal
+        # friction along the plane: the support point's motion this step
+        tx, ty = -ny, nx
+        motion = (c[0] - obj.c[0] - (th - obj.theta) * ry) * tx + (c[1] - obj.c[1] + (th - obj.theta) * rx) * ty
+        rt = cross2(rx, ry, tx, ty)
+        w_t = 1.0 / M + rt**2 / inertia
+        lam_t = jnp.where(depth > 0, jnp.clip(motion, -cfg.friction * depth, cfg.friction * depth) / w_t, 0.0)
+        c = c + jnp.stack([lam * nx - lam_t * tx, lam * ny - lam_t * ty]) / M
+        th = th + (lam * rn - lam_t * rt) / inertia
+    return c, th
+
+
+def project_buckling(model: Model, cfg: Config, params: Params, p):
+    """``buckling_passes`` Jacobi passes: each block triangle's signed area stays at or
+    above ``buckling`` x its rest area."""
+    ladder = model.ladder
+    free = (~_fixed(ladder)).astype(p.dtype)
+    tri = ladder.triangles()
+    A0 = params.rest_area  # (n_tri, N), signed
+    sgn = jnp.sign(A0)
+    w_tri = free[tri[:, 0]][:, 0], free[tri[:, 1]][:, 0], free[tri[:, 2]][:, 0]
+    for _ in range(cfg.buckling_passes):
+        p1, p2, p3 = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
+        area = 0.5 * cross2(p2[:, 0] - p1[:, 0], p2[:, 1] - p1[:, 1], p3[:, 0] - p1[:, 0], p3[:, 1] - p1[:, 1])
+        C = sgn * area - cfg.buckling * jnp.abs(A0)
+        g1 = 0.5 * jnp.stack([p2[:, 1] - p3[:, 1], p3[:, 0] - p2[:, 0]], axis=1) * sgn[:, None]
+        g2 = 0.5 * jnp.stack([p3[:, 1] - p1[:, 1], p1[:, 0] - p3[:, 0]], axis=1) * sgn[:, None]
+        g3 = 0.5 * jnp.stack([p1[:, 1] - p2[:, 1], p2[:, 0] - p1[:, 0]], axis=1) * sgn[:, None]
+        denom = sum(w * jnp.sum(gi**2, axis=1) for w, gi in zip(w_tri, (g1, g2, g3))) + 1e-12
+        lam = jnp.where(C < 0, -C / denom, 0.0)
+        corr = jnp.concatenate([(w * lam)[:, None] * gi for w, gi in zip(w_tri, (g1, g2, g3))])
+        p = p + jax.ops.segment_sum(corr, tri.T.reshape(-1), num_segments=ladder.n_particles)
+    return p
+
+
+def step(model: Model, cfg: Config, params: Params, state: State, t) -> State:
+    """One explicit step plus one PBD projection of every constraint; ``t`` is the step index."""
+    p = integrate_fingers(model, cfg, params, state, t)
+    c, th = predict_object(model, cfg, params, state.obj, t)
+    p, c, th = project_object_contacts(model, cfg, params, state, p, c, th)
+    p = project_finger_contacts(model, cfg, p)
+    p = project_particle_environment(model, cfg, state, p)
+    c, th = project_object_environment(cfg, params, state.obj, c, th)
+    p = project_buckling(model, cfg, params, p)
+
+    o, dt = state.obj, cfg.dt
+    obj = ObjectState(c=c, theta=th, v=(c - o.c) / dt, omega=(th - o.theta) / dt)
+    finite = jnp.all(jnp.isfinite(p), axis=(0, 1)) & jnp.all(jnp.isfinite(c), axis=0) & jnp.isfinite(th)
+    return State(x=p, v=(p - state.x) / dt, obj=obj, diverged=state.diverged | ~finite)
+
+
+def simulate(model: Model, cfg: Config, params: Params, state: State, n_steps: int,
+             checkpoint_every: int = 2, checkpoint_group: int = 0) -> State:
+    """``n_steps`` steps from ``state``, memory-bounded (:func:`codescape.physics.scan.simulate`)."""
+    return scan.simulate(lambda s, t: step(model, cfg, params, s, t), state, n_steps, checkpoint_every,
+                         checkpoint_group)
+
+
+def trajectory(model: Model, cfg: Config, params: Params, state: State, n_steps: int, every: int = 1):
+    """``(frames, times, final)`` of ``n_steps`` steps from ``state`` (:func:`codescape.physics.scan.trajectory`)."""
+    return scan.trajectory(lambda s, t: step(model, cfg, params, s, t), state, n_steps, every)

@@ -1,0 +1,141 @@
+"""Run directories: the one place that decides what a run writes and how it resumes.
+
+Every producer (``optimize``, ``analysis.sample_regions``, the study) writes
+through a :class:`RunDir`:
+
+* ``config.json``: the run's *record* (task, configuration, seed, versions);
+* ``<name>.npz`` + ``<name>.json``: a checkpoint, the state pytree's leaves
+  stored by key path (``.x``, ``.hp['sigma']``, ...) beside JSON metadata;
+* ``history.csv`` (or any table): one row per iteration;
+* ``best.npz``: the best design and its loss.
+
+Every file is written atomically (:func:`codescape.io.atomic_write`), so a kill
+leaves either the old or the new file. :meth:`RunDir.check_record` is the one
+resume check: a run may continue a directory only if its record equals the
+stored one in everything but the versions.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import io as cio
+
+__all__ = ["RunDir", "record_differences", "normalise"]
+
+#: record keys that may differ between a run and its resumption
+IGNORED = ("versions",)
+
+
+def normalise(obj):
+    """``obj`` as JSON would store it (tuples become lists, numpy scalars numbers)."""
+    return json.loads(json.dumps(obj, default=cio.jsonable))
+
+
+def record_differences(old: dict, new: dict, ignore=IGNORED) -> list[str]:
+    """``key: old -> new`` for every top-level key whose value differs (``ignore`` skipped)."""
+    old, new = normalise(old), normalise(new)
+    keys = [k for k in dict.fromkeys([*old, *new]) if k not in ignore]
+    return [f"{k}: {old.get(k, '<absent>')!r} -> {new.get(k, '<absent>')!r}" for k in keys if old.get(k) != new.get(k)]
+
+
+def _restore(template, value):
+    """A stored leaf in the template's type (arrays keep dtype; Python scalars stay scalars)."""
+    if isinstance(template, (bool, int, float)):
+        return type(template)(value)
+    return jnp.asarray(value, dtype=template.dtype)
+
+
+class RunDir:
+    """A run's directory (created on first write).
+
+    Args:
+      path: the directory.
+    """
+
+    RECORD = "config.json"
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def __truediv__(self, name) -> Path:
+        return self.path / name
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.path)!r})"
+
+    # ------------------------------------------------------------ the record
+    def read_record(self) -> dict | None:
+        f = self.path / self.RECORD
+        return cio.load_json(f) if f.exists() else None
+
+    def check_record(self, record: dict) -> bool:
+        """Raise unless a stored record equals ``record`` but for the versions.
+
+        Returns:
+          True if the directory held a record (so there is something to resume).
+        Raises:
+          ValueError: naming every key that differs, with both values.
+        """
+        old = self.read_record()
+        if old is None:
+            return False
+        diff = record_differences(old, record)
+        if diff:
+            raise ValueError(f"{self.path} holds a run with another configuration; differing: " + "; ".join(diff))
+        return True
+
+    def write_record(self, record: dict) -> Path:
+        return cio.save_json(self.path / self.RECORD, record)
+
+    # -------------------------------------------------------- checkpoints
+    def has_checkpoint(self, name: str = "checkpoint") -> bool:
+        return (self.path / f"{name}.npz").exists() and (self.path / f"{name}.json").exists()
+
+    def save_checkpoint(self, tree, meta: dict, name: str = "checkpoint", **arrays) -> None:
+        """Store ``tree``'s leaves by key path (plus extra ``arrays``), then ``meta`` as JSON.
+
+        The arrays are written first: a kill between the two files leaves the
+        old metadata, which :meth:`load_checkpoint` detects by its stamp.
+        """
+        leaves = {f"tree{jax.tree_util.keystr(p)}": np.asarray(v) for p, v in jax.tree_util.tree_flatten_with_path(tree)[0]}
+        stamp = int(meta.get("stamp", 0))
+        cio.save_npz(self.path / f"{name}.npz", _stamp=stamp, **leaves, **arrays)
+        cio.save_json(self.path / f"{name}.json", {**meta, "stamp": stamp})
+
+    def load_checkpoint(self, template, name: str = "checkpoint") -> tuple[Any, dict, dict]:
+        """``(tree, meta, arrays)`` of a checkpoint; ``tree`` takes ``template``'s structure.
+
+        Raises:
+          ValueError: if the arrays and the metadata are from different saves, or
+            a leaf of the template is missing.
+        """
+        z = cio.load_npz(self.path / f"{name}.npz")
+        meta = cio.load_json(self.path / f"{name}.json")
+        if int(z.pop("_stamp")) != int(meta.get("stamp", 0)):
+            raise ValueError(f"{self.path}/{name}: arrays and metadata are from different saves")
+        flat, treedef = jax.tree_util.tree_flatten_with_path(template)
+        keys = [f"tree{jax.tree_util.keystr(p)}" for p, _ in flat]
+        missing = [k for k in keys if k not in z]
+        if missing:
+            raise ValueError(f"{self.path}/{name}: checkpoint lacks state leaves {missing}")
+        tree = jax.tree_util.tree_unflatten(treedef, [_restore(v, z.pop(k)) for k, (_, v) in zip(keys, flat)])
+        arrays = {k: v for k, v in z.items() if not k.startswith("tree")}
+        return tree, meta, arrays
+
+    # ------------------------------------------------------ tables, bests
+    def write_table(self, rows: list[dict], columns: list[str], name: str = "history.csv") -> Path:
+        return cio.write_table(self.path / name, rows, columns)
+
+    def read_table(self, name: str = "history.csv") -> list[dict]:
+        return cio.read_table(self.path / name)
+
+    def save_best(self, x, loss, **extra) -> Path:
+        """``best.npz``: ``x`` (the design in the normalised box), ``loss`` and ``extra`` arrays."""
+        return cio.save_npz(self.path / "best.npz", x=x, loss=loss, **extra)
