@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .regions import RegionSet, sample_region, slice_2d, _region_key
+from .regions import RegionSet, region_key, sample_region, slice_2d
 
 __all__ = ["plot_eigenspectrum", "plot_dimensionality", "plot_coupling", "plot_slices", "plot_all", "bin_by_quality"]
 
@@ -151,7 +151,7 @@ def plot_slices(task, center, panels, out, stem, n: int = 50, span: float = 1.0)
 def _region_panels(task, rs: RegionSet, region: int):
     """M/C and eigenvector slice panels around one region's mean."""
     cfg = rs.config
-    res = sample_region(task, rs.means[region], cfg["n_samples"], cfg["sigma"], _region_key(cfg["seed"], region))
+    res = sample_region(task, rs.means[region], cfg["n_samples"], cfg["sigma"], region_key(cfg["seed"], region))
     G = res["grads"]
     diag = np.mean(G**2, axis=0)
     morph = np.flatnonzero(task.space.morphology)

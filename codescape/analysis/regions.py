@@ -33,7 +33,8 @@ from ..config import to_dict
 from ..runs import RunDir
 from .structure import contributions, effective_dimensionality, explained_variance, gradient_covariance, spectrum
 
-__all__ = ["RegionSet", "sample_regions", "sample_region", "region_points", "slice_2d", "default_samples", "ROW_COLUMNS"]
+__all__ = ["RegionSet", "sample_regions", "sample_region", "region_points", "region_key", "slice_2d", "default_samples",
+           "ROW_COLUMNS"]
 
 ROW_COLUMNS = [
     "region", "quality", "best_loss", "mean_loss", "effective_dimensionality",
@@ -139,7 +140,8 @@ def sample_region(task, mean, n_samples: int, sigma: float, key) -> dict:
     }
 
 
-def _region_key(seed: int, r: int):
+def region_key(seed: int, r: int):
+    """The key of region ``r``'s samples: from the seed and the index only (resumable in any order)."""
     return jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), 7), r)
 
 
@@ -229,7 +231,7 @@ def sample_regions(
     for r in todo:
         if stop_after is not None and done >= stop_after:
             raise KeyboardInterrupt(f"stopped after {done} regions (stop_after)")
-        res = sample_region(task, means[r], n_samples, sigma, _region_key(seed, r))
+        res = sample_region(task, means[r], n_samples, sigma, region_key(seed, r))
         z = {k: res[k] for k in ROW_COLUMNS if k in res}
         z.update(region=r, pfo_loss=float(pfo_losses[r]), eigvals=res["eigvals"], explained=res["explained"], mean=means[r])
         results[r] = z

@@ -19,7 +19,7 @@ __all__ = [
 
 
 def gradient_covariance(grads) -> np.ndarray:
-    """Uncentred gradient covariance ``C = 1/N sum_i g_i g_i^T`` (Eq. covariance).
+    """Uncentred gradient covariance ``C = 1/N sum_i g_i g_i^T`` (Eq. (3)).
 
     Args:
       grads: ``(N, n)`` gradients, one per row.
@@ -29,11 +29,11 @@ def gradient_covariance(grads) -> np.ndarray:
     G = np.asarray(grads, dtype=np.float64)
     if G.ndim != 2 or G.shape[0] == 0:
         raise ValueError(f"grads must have shape (N, n) with N >= 1; got {G.shape}")
-    return G.T @ G / G.shape[0]
+    return G.T @ G / G.shape[0]  # Eq. (3)
 
 
 def spectrum(C) -> tuple[np.ndarray, np.ndarray]:
-    """Eigendecomposition ``C = V Lambda V^T`` (Eq. eigendecomposition).
+    """Eigendecomposition ``C = V Lambda V^T`` (Eq. (4)).
 
     Returns:
       ``(eigvals, eigvecs)``: eigenvalues in descending order (round-off
@@ -42,7 +42,7 @@ def spectrum(C) -> tuple[np.ndarray, np.ndarray]:
     C = np.asarray(C, dtype=np.float64)
     if C.ndim != 2 or C.shape[0] != C.shape[1]:
         raise ValueError(f"C must be square; got {C.shape}")
-    lam, V = np.linalg.eigh(0.5 * (C + C.T))
+    lam, V = np.linalg.eigh(0.5 * (C + C.T))  # Eq. (4), then ordered descending
     order = np.argsort(lam)[::-1]
     return np.clip(lam[order], 0.0, None), V[:, order]
 
@@ -64,7 +64,7 @@ def effective_dimensionality(eigvals) -> float:
     if total <= 0:
         return 0.0
     p = lam[lam > 0] / total
-    return float(np.exp(-np.sum(p * np.log(p))))
+    return float(np.exp(-np.sum(p * np.log(p))))  # section "Effective Dimensionality ...": ED = exp(-sum p ln p)
 
 
 def contributions(grads, space) -> tuple[float, float]:

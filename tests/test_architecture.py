@@ -1,0 +1,99 @@
+"""The shape of the house (docs/architecture.md): small files, layers without cycles,
+no reaching into another package's private names."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parent.parent / "codescape"
+FILES = sorted(ROOT.rglob("*.py"))
+
+
+def _module(path: Path) -> str:
+    parts = list(path.relative_to(ROOT.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path):
+    """``(module, names)`` of every import in the file, resolved to absolute names,
+    with whether it runs at import time (top level) or lazily (inside a function)."""
+    tree = ast.parse(path.read_text())
+    mod = _module(path)
+    pkg = mod if path.name == "__init__.py" else mod.rsplit(".", 1)[0]
+    lazy = {id(n) for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+            for n in ast.walk(f)}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
+                base = ".".join(up + ([base] if base else []))
+            yield base, [a.name for a in node.names], id(node) in lazy
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                yield a.name, [], id(node) in lazy
+
+
+def test_no_file_over_about_400_lines():
+    long = {str(f.relative_to(ROOT)): n for f in FILES if (n := len(f.read_text().splitlines())) > 420}
+    assert not long, long
+
+
+def test_no_import_cycle_at_import_time():
+    mods = {_module(f): f for f in FILES}
+    graph = {}
+    for m, f in mods.items():
+        deps = set()
+        for base, names, lazy in _imports(f):
+            if lazy or not base.startswith("codescape"):
+                continue
+            for n in names or [""]:
+                cand = f"{base}.{n}" if n else base
+                deps.add(cand if cand in mods else base)
+        graph[m] = {d for d in deps if d in mods and d != m}
+
+    graph.pop("codescape")  # the top package only re-exports
+
+    def cycle_from(start):
+        stack = [(start, [start])]
+        seen = set()
+        while stack:
+            node, path = stack.pop()
+            for d in graph.get(node, ()):
+                if d == start:
+                    return path + [d]
+                if d not in seen:
+                    seen.add(d)
+                    stack.append((d, path + [d]))
+        return None
+
+    cycles = [c for m in graph if (c := cycle_from(m))]
+    assert not cycles, cycles[:3]
+
+
+def test_nothing_reaches_a_private_name_of_another_package():
+    bad = []
+    for f in FILES:
+        mod = _module(f)
+        pkg = mod if f.name == "__init__.py" else mod.rsplit(".", 1)[0]
+        for base, names, _ in _imports(f):
+            if not base.startswith("codescape"):
+                continue
+            target = base.rsplit(".", 1)[0] if base.split(".")[-1].startswith("_") else base
+            for n in names:
+                private = n.startswith("_") or base.split(".")[-1].startswith("_")
+                if private and not (target == pkg or target.startswith(pkg + ".")):
+                    bad.append(f"{mod}: from {base} import {n}")
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("doc", ["architecture.md", "physics-locomotion.md", "physics-manipulation.md", "performance.md"])
+def test_docs_exist_and_point_only_inside_the_repository(doc):
+    text = (ROOT.parent / "docs" / doc).read_text()
+    assert "shared/" not in text, f"{doc} sends readers outside the repository"
+
+
+def test_readme_and_code_point_only_inside_the_repository():
+    for f in [ROOT.parent / "README.md", *FILES]:
+        assert "shared/spec" not in f.read_text(), f
