@@ -42,10 +42,11 @@ class BatchedFn:
                 fn, mesh=self.mesh, in_specs=P("batch"), out_specs=P("batch"), check_vma=False
             )
             self._sharding = NamedSharding(self.mesh, P("batch"))
-            self._jit = jax.jit(sharded)
+            self._sharded = sharded
         else:
             self._sharding = None
-            self._jit = jax.jit(fn)
+            self._sharded = fn
+        self._jit = jax.jit(self._sharded)
 
     def padded_size(self, b: int) -> int:
         """Pad to a multiple of ``n_devices * multiple``, or of ``n_devices``
@@ -54,6 +55,16 @@ class BatchedFn:
         if b < q:
             q = self.n_devices
         return -(-b // q) * q
+
+    def traced(self, X):
+        """The same sharded computation for use *inside* another jitted program
+        (the compiled run loop): pads, shards over the mesh, strips the padding."""
+        b = X.shape[0]
+        bp = self.padded_size(b)
+        if bp != b:
+            X = jnp.concatenate([X, jnp.broadcast_to(X[:1], (bp - b,) + X.shape[1:])], axis=0)
+        out = self._sharded(X)
+        return jax.tree_util.tree_map(lambda a: a[:b], out) if bp != b else out
 
     def __call__(self, X):
         X = jnp.asarray(X)

@@ -26,8 +26,7 @@ def compute(name: str, dtype: str) -> dict[str, np.ndarray]:
     task = tasks.make(name, **CASES[name])
     X = jnp.asarray(designs(task.dim), dtype)
     L, G = task.batch_value_and_grad(X)
-    Lb = task.batch_loss(X)
-    return {"loss": np.asarray(L), "grad": np.asarray(G), "batch_loss": np.asarray(Lb)}
+    return {"loss": np.asarray(L), "grad": np.asarray(G)}
 
 
 def main():

@@ -1,5 +1,10 @@
 """Numerics held fixed: every task's losses and gradients at fixed designs equal the
-stored reference (``tests/data/golden.npz``, written by ``tests/make_golden.py``).
+stored reference (``tests/data/golden.npz``, written by ``tests/make_golden.py`` before
+the code was reorganised).
+
+One intended change since: the box clip inside the losses passes the one-sided
+derivative at exactly +-1 (``tasks.space.clip_to_box``) where ``jnp.clip`` gave half of
+it, so gradient entries of coordinates on a bound are exactly twice the stored ones.
 
 With the jax version the reference was made with, they must be bit-identical; with
 another version (other compiled kernels), equal to float round-off over the short
@@ -10,8 +15,10 @@ import jax
 import numpy as np
 import pytest
 
-from golden_cases import CASES
+from golden_cases import CASES, designs
 from make_golden import compute
+
+from codescape import tasks
 
 GOLDEN = np.load(__import__("pathlib").Path(__file__).parent / "data" / "golden.npz")
 SAME_JAX = str(GOLDEN["jax_version"]) == jax.__version__
@@ -22,8 +29,11 @@ SAME_JAX = str(GOLDEN["jax_version"]) == jax.__version__
 def test_numerics_unchanged(name, dtype):
     with jax.enable_x64(dtype == "float64"):
         got = compute(name, dtype)
+    on_bound = np.abs(designs(tasks.make(name, **CASES[name]).dim)) == 1
     for k, v in got.items():
         want = GOLDEN[f"{name}/{dtype}/{k}"]
+        if k == "grad":
+            want = np.where(on_bound, 2 * want, want)  # the one-sided derivative at the bounds
         if SAME_JAX:
             np.testing.assert_array_equal(v, want, err_msg=f"{name}/{dtype}/{k}")
         else:  # pragma: no cover - another jax

@@ -6,7 +6,9 @@ with ``sigma = 0.2`` in the normalised box (clipped to the box, as the tasks
 clip), evaluates their losses and gradients in one batch, and characterises the
 region: the eigenspectrum of its gradient covariance, cumulative explained
 variance, effective dimensionality, morphology/control contributions and its
-quality (the negative best loss sampled in it).
+quality (the negative best loss sampled in it, confirmed: that sample is
+re-evaluated alone in float64, :meth:`~codescape.tasks.Task.confirm`; the
+batch value is kept as ``found_best_loss``).
 
 Failed samples (a non-finite loss, or the task's ``worst_loss``) are left out of
 a region's covariance and contributions and counted in ``n_failed``.
@@ -37,7 +39,7 @@ __all__ = ["RegionSet", "sample_regions", "sample_region", "region_points", "reg
            "ROW_COLUMNS"]
 
 ROW_COLUMNS = [
-    "region", "quality", "best_loss", "mean_loss", "effective_dimensionality",
+    "region", "quality", "best_loss", "found_best_loss", "mean_loss", "effective_dimensionality",
     "morphology_contribution", "control_contribution", "n_samples", "n_failed", "pfo_loss",
 ]
 
@@ -122,10 +124,13 @@ def sample_region(task, mean, n_samples: int, sigma: float, key) -> dict:
         lam, V = spectrum(gradient_covariance(Gv))
         mc = contributions(Gv, task.space)
     Lv = L[~bad]
-    best = float(Lv.min()) if Lv.size else float("inf")
+    found = float(Lv.min()) if Lv.size else float("inf")
+    # the quality is confirmed: the best sample re-evaluated alone in float64
+    best = float(task.confirm(np.asarray(X)[~bad][np.argmin(Lv)][None])[0]) if Lv.size else float("inf")
     return {
         "quality": -best,
         "best_loss": best,
+        "found_best_loss": found,
         "mean_loss": float(Lv.mean()) if Lv.size else float("inf"),
         "effective_dimensionality": effective_dimensionality(lam),
         "morphology_contribution": mc[0],

@@ -22,8 +22,10 @@ def run(args) -> int:
     task = make_task(args.task, parse_sets(args.set))
     x = np.zeros(task.dim) if args.design is None else cio.load_design(args.design, task.dim)
     x = task.space.check(x)
-    loss = float(task.loss(x))
-    print(f"{task.name}: loss {loss:.6f}  (design: {'nominal (box centre)' if args.design is None else args.design})")
+    loss32 = float(task.batch_loss(np.asarray(x, np.float32)[None])[0])
+    loss64 = float(task.confirm(x[None])[0])
+    print(f"{task.name}: loss {loss64:.6f} (float64, evaluated alone)  {loss32:.6f} (float32, batched path)  "
+          f"(design: {'nominal (box centre)' if args.design is None else args.design})")
     if args.out:
         print(f"wrote {render(task, x, args.out)}")
     return 0

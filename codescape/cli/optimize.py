@@ -5,6 +5,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .options import add_set, add_task, parse_sets, split_sets
 
 
@@ -50,11 +52,17 @@ def run(args) -> int:
         restarts=args.restarts, out=out, resume=args.resume, checkpoint_every=args.checkpoint_every,
         progress=not args.quiet, **hp,
     )
-    print(f"{task.name} / {args.algo} / seed {args.seed}: best loss {res.best_loss:.6f} after "
-          f"{res.evaluations} evaluations ({time.perf_counter() - t0:.1f} s)")
+    if not np.isfinite(res.best_loss):
+        print(f"{task.name} / {args.algo} / seed {args.seed}: no finite loss in {res.evaluations} evaluations; "
+              "best.npz holds x = NaN, loss = inf")
+    else:
+        print(f"{task.name} / {args.algo} / seed {args.seed}: best loss {res.best_loss:.6f} ({res.precision}, "
+              f"confirmed; {res.found_loss:.6f} as found) after {res.evaluations} evaluations "
+              f"({time.perf_counter() - t0:.1f} s, confirmation {res.confirm_seconds:.1f} s)")
     print(f"wrote {out}/config.json (configuration, seed, versions), {out}/history.csv (one row per iteration),")
-    print(f"      {out}/best.npz (x: best design in [-1, 1]^{task.dim}, loss), {out}/checkpoint.npz (for --resume)")
-    if not args.no_render:
+    print(f"      {out}/best.npz (x: best confirmed design in [-1, 1]^{task.dim}, loss in float64, found_loss),")
+    print(f"      {out}/diagnostics.csv (per region, GC-PFO/PFO), {out}/checkpoint.npz (for --resume)")
+    if not args.no_render and np.all(np.isfinite(res.best_x)):
         from ..render import render
 
         try:

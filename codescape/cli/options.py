@@ -46,7 +46,7 @@ def make_task(name: str, sets: dict):
 def split_sets(algo: str, sets: dict) -> tuple[dict, dict]:
     """Split ``--set`` pairs into (algorithm hyperparameters, task configuration);
     a key neither owns is an error that lists both sets of valid keys."""
-    from .. import optim, tasks
+    from .. import optim
 
     hp_keys = set(optim.hyperparameters(algo)) - {"population", "iterations"}
     hp = {k: v for k, v in sets.items() if k in hp_keys}

@@ -91,6 +91,10 @@ class Algorithm:
     def tell(self, state, X, losses, grads) -> Any:  # pragma: no cover
         raise NotImplementedError
 
+    def diagnostics(self, state) -> dict:
+        """Per-region diagnostics of the last ``tell`` (``{name: (R,) array}``); none by default."""
+        return {}
+
     def uniform_start(self, key, shape):
         return jax.random.uniform(key, shape, minval=-self.init_scale, maxval=self.init_scale)
 

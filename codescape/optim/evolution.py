@@ -3,9 +3,20 @@
 The distribution mean (CMA-ES) or the initial population's centre (GA) is drawn
 uniformly from ``[-init_scale, init_scale]^n`` like the paper's other
 baselines; ``sigma`` is CMA-ES's initial step size and the GA's mutation
-standard deviation. evosax's own defaults stand otherwise (elite ratio 0.5,
-CMA-ES weights, GA crossover rate 0). The GA's first population is
-``centre + sigma * N(0, I)``.
+standard deviation. evosax's own defaults stand otherwise ("the default elite
+ratio", paper section "Benchmarks"), and they are, as used (evosax 0.3):
+
+* **CMA-ES** (``CMA_ES``): elite ratio 0.5, so ``mu = population / 2``
+  parents; log-rank recombination weights ``log((lambda + 1) / 2) - log(i)``
+  with *negative* weights for the worse half (active CMA, evosax's
+  ``use_negative_weights=True``); evosax's default learning rates and step-size
+  damping.
+* **GA** (``SimpleGA``): each generation draws every child's parent uniformly
+  from the best half (elite ratio 0.5) of the population just evaluated and
+  adds ``sigma * N(0, I)``; the crossover rate is 0, so a child is a mutated
+  copy of one parent; there is **no elitism**: the new population replaces the
+  old one entirely, and the best design can be lost (the run loop keeps the
+  best seen). The GA's first population is ``centre + sigma * N(0, I)``.
 
 ``bounds`` decides what the algorithm learns from (see
 :class:`~codescape.optim.base.Algorithm`): with ``"clip"`` it is told the

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,12 +37,17 @@ from .. import io as cio
 from ..config import to_dict
 from ..runs import RunDir
 from ..tasks.base import Task
+from . import compiled
+from .archive import Archive, confirmation_points
 from .base import Algorithm, jitted, make, sanitize
+from .diagnostics import REGION_COLUMNS, SUMMARY_COLUMNS, summarise
+from .result import Progress, Result
 
 __all__ = ["Result", "optimize", "default_population", "HISTORY_COLUMNS"]
 
 HISTORY_COLUMNS = [
     "iteration", "evaluations", "best_loss", "iter_best_loss", "iter_mean_loss", "restart", "wall_time",
+    "confirmed_best_loss", *SUMMARY_COLUMNS,
 ]
 
 
@@ -51,54 +55,6 @@ def default_population(task: Task) -> int:
     """Candidates per iteration: the task's ``info.population`` (the paper: 250 for
     Locomotion_84, 500 otherwise)."""
     return int(task.info.population)
-
-
-@dataclass
-class Result:
-    """Outcome of :func:`optimize`.
-
-    Attributes:
-      best_x: ``(dim,)`` best design found (normalised box; as evaluated).
-      best_loss: its loss.
-      history: one dict per iteration with ``HISTORY_COLUMNS``.
-      state: the algorithm's final state.
-      algorithm: the algorithm (with its hyperparameters).
-      evaluations: loss evaluations spent.
-      config: the run's record (task, algorithm, seed, budget, versions).
-    """
-
-    best_x: np.ndarray
-    best_loss: float
-    history: list[dict]
-    state: Any
-    algorithm: Algorithm
-    evaluations: int
-    config: dict = field(default_factory=dict)
-
-    def column(self, name: str) -> np.ndarray:
-        return np.asarray([row[name] for row in self.history])
-
-
-class _Progress:
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.enabled, self.t0 = total, enabled, time.perf_counter()
-
-    def update(self, evals: int, best: float, it: int):
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        rate = evals / el if el > 0 else 0.0
-        frac = evals / self.total
-        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        eta = (self.total - evals) / rate if rate > 0 else float("nan")
-        sys.stderr.write(
-            f"\r[{bar}] {evals}/{self.total} evals  it {it}  best {best:.5g}  {rate:,.0f} evals/s  eta {eta:.0f}s "
-        )
-        sys.stderr.flush()
-
-    def close(self):
-        if self.enabled:
-            sys.stderr.write("\n")
 
 
 @dataclass(frozen=True)
@@ -153,7 +109,7 @@ class RunPlan:
 class LoopState:
     """Everything the loop carries between iterations besides the algorithm's state."""
 
-    best_x: np.ndarray
+    best_x: np.ndarray  # as found; NaN until a finite loss is seen
     best_loss: float = math.inf
     it: int = 0
     evals: int = 0
@@ -162,17 +118,25 @@ class LoopState:
     restart_best: float = math.inf
     since_improve: int = 0
     history: list[dict] = field(default_factory=list)
+    regions: list[dict] = field(default_factory=list)
+    archive: Archive | None = None
+    confirm_seconds: float = 0.0
 
-    COUNTERS = ("it", "evals", "restart_idx", "restart_start", "restart_best", "since_improve")
+    COUNTERS = ("it", "evals", "restart_idx", "restart_start", "restart_best", "since_improve", "confirm_seconds")
 
     def meta(self) -> dict:
-        return {**{k: getattr(self, k) for k in self.COUNTERS}, "history": self.history}
+        return {**{k: getattr(self, k) for k in self.COUNTERS}, "history": self.history, "regions": self.regions}
 
 
 def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, hparams) -> RunPlan:
-    """Resolve defaults and validate: the task's population unless the caller set one."""
+    """Resolve defaults and validate: the task's population unless the caller set one
+    (``population=``, a ``population`` keyword, or an Algorithm instance whose
+    population differs from its class default)."""
     if population is None:
-        population = hparams.pop("population", None) if isinstance(algo, str) else None
+        if isinstance(algo, str):
+            population = hparams.pop("population", None)
+        elif algo.population != type(algo).__dataclass_fields__["population"].default:
+            population = algo.population
     population = int(population if population is not None else default_population(task))
     budget = int(100 * population if budget is None else budget)
     if budget < population:
@@ -202,41 +166,118 @@ def _should_restart(plan: RunPlan, ls: LoopState) -> bool:
     return plan.restarts and (ls.since_improve >= plan.patience or ls.it - ls.restart_start >= plan.max_restart_iterations)
 
 
-def _observe(ls: LoopState, Xe, L, t_start: float) -> dict:
-    """Fold one iteration's losses into the loop state; return its history row."""
-    Ln = np.asarray(L)
-    j = int(np.argmin(Ln))
+def _observe(ls: LoopState, out: dict, t_start: float, worst_loss) -> dict:
+    """Fold one iteration's outputs (losses ``L``, the best designs ``Xtop`` at
+    indices ``top`` in stable loss order, ``diag``) into the loop state; return
+    its history row."""
+    Ln = np.asarray(out["L"])
+    j = int(out["top"][0])  # argmin (first of ties)
     if Ln[j] < ls.best_loss:
-        ls.best_loss, ls.best_x = float(Ln[j]), np.asarray(Xe[j], dtype=np.float64)
+        ls.best_loss, ls.best_x = float(Ln[j]), np.asarray(out["Xtop"][0], dtype=np.float64)
     if Ln[j] < ls.restart_best:
         ls.restart_best, ls.since_improve = float(Ln[j]), 0
     else:
         ls.since_improve += 1
+    if ls.archive is not None:
+        ls.archive.add(out["Xtop"], Ln[np.asarray(out["top"])])
     finite = Ln[np.isfinite(Ln)]
+    summary, regions = summarise(out["diag"], Ln, worst_loss, ls.it)
     row = {
         "iteration": ls.it, "evaluations": ls.evals, "best_loss": ls.best_loss, "iter_best_loss": float(Ln[j]),
         "iter_mean_loss": float(finite.mean()) if finite.size else float("inf"), "restart": ls.restart_idx,
-        "wall_time": round(time.perf_counter() - t_start, 4),
+        "wall_time": round(time.perf_counter() - t_start, 4), "confirmed_best_loss": float("nan"), **summary,
     }
     ls.history.append(row)
+    ls.regions.extend(regions)
     return row
+
+
+def _step(task, algo, ask, tell, plan: RunPlan, ls: LoopState, state, K: int, keep_all: bool):
+    """One iteration, step by step (separately jitted ask, evaluation, tell)."""
+    X, state = ask(plan.key(2, ls.it), state)
+    Xe = jnp.clip(X, -1.0, 1.0)
+    L, G = _evaluate(task, Xe, algo.uses_grad)
+    state = tell(state, X, L, G)
+    Ln = np.asarray(L)
+    top = np.argsort(Ln, kind="stable")[: min(K, Ln.size)]
+    out = {"L": Ln, "top": top, "Xtop": np.asarray(Xe)[top], "diag": jax.device_get(algo.diagnostics(state))}
+    if keep_all:
+        out["X"] = np.asarray(Xe)
+    return state, [out]
+
+
+def _chunk(task, algo, plan: RunPlan, ls: LoopState, state, K: int, keep_all: bool, chunk: int, n: int):
+    """Up to ``n`` iterations as one compiled program (:mod:`codescape.optim.compiled`)."""
+    prog = compiled.chunk_program(task, algo, plan, chunk, K, keep_all)
+    carry = compiled.Carry(ls.it, ls.restart_start, ls.restart_best, ls.since_improve)
+    root2 = jax.random.fold_in(jax.random.PRNGKey(plan.seed), 2)
+    state, _, outs = prog(state, carry, root2, jnp.asarray(n, jnp.int32))
+    return state, compiled.unstack(outs)
+
+
+def _fold(task, plan: RunPlan, ls: LoopState, outs: list[dict], points, t_start: float, callback=None) -> None:
+    """Fold a chunk's iterations into the loop state: history rows, archive,
+    confirmation at the confirmation points, the callback."""
+    for out in outs:
+        ls.evals += plan.population
+        ls.it += 1
+        row = _observe(ls, out, t_start, task.worst_loss)
+        if ls.archive is not None and ls.evals in points:
+            _confirm(task, ls, row)
+        if callback is not None:
+            callback(row, np.asarray(out["X"]), np.asarray(out["L"]))
+
+
+def _finish(task, ls: LoopState, state, algo, record, run) -> Result:
+    """The end of a run: a last confirmation if needed, the files, the Result."""
+    if ls.archive is not None and ls.history and not np.isfinite(ls.history[-1]["confirmed_best_loss"]):
+        _confirm(task, ls, ls.history[-1])  # a run ended early (budget not a multiple) still ends confirmed
+    _save(run, ls, state)
+    res = Result(ls.best_x, ls.best_loss, ls.history, state, algo, ls.evals, record, found_loss=ls.best_loss,
+                 precision=f"as found ({np.asarray(ls.best_x).dtype})", found_best_loss=ls.best_loss,
+                 regions=ls.regions, confirm_seconds=ls.confirm_seconds)
+    if ls.archive is not None:
+        a = ls.archive
+        res = dataclasses.replace(res, best_x=a.best_x, best_loss=a.best_loss, found_loss=a.best_found,
+                                  precision="float64", archive_X=a.X, archive_found=a.found,
+                                  archive_confirmed=a.confirmed)
+    return res
+
+
+def _confirm(task: Task, ls: LoopState, row: dict) -> None:
+    """Confirm the archive in float64 and record the confirmed best-so-far in ``row``."""
+    t0 = time.perf_counter()
+    row["confirmed_best_loss"] = ls.archive.confirm(task)
+    ls.confirm_seconds += time.perf_counter() - t0
 
 
 def _save(run: RunDir | None, ls: LoopState, state) -> None:
     if run is None:
         return
-    run.save_checkpoint(state, {**ls.meta(), "stamp": ls.it}, best_x=ls.best_x, best_loss=ls.best_loss)
+    arrays = ls.archive.state() if ls.archive is not None else {}
+    run.save_checkpoint(state, {**ls.meta(), "stamp": ls.it}, best_x=ls.best_x, best_loss=ls.best_loss, **arrays)
     run.write_table(ls.history, HISTORY_COLUMNS)
-    run.save_best(ls.best_x, ls.best_loss)
+    if ls.regions:
+        run.write_table(ls.regions, REGION_COLUMNS, name="diagnostics.csv")
+    if ls.archive is not None:
+        a = ls.archive
+        run.save_best(a.best_x, a.best_loss, found_loss=a.best_found, precision=np.asarray("float64"),
+                      found_best_x=ls.best_x, found_best_loss=ls.best_loss)
+    else:
+        run.save_best(ls.best_x, ls.best_loss, found_loss=ls.best_loss, precision=np.asarray("as found"))
 
 
-def _resume(run: RunDir, plan: RunPlan):
+def _resume(run: RunDir, plan: RunPlan, archive_size: int):
     """``(loop state, algorithm, state)`` from the run directory's checkpoint."""
     _, template = plan.start(0, 0)  # every restart's state has the same structure
     state, meta, arrays = run.load_checkpoint(template)
-    ls = LoopState(best_x=arrays["best_x"], best_loss=float(arrays["best_loss"]), history=meta["history"])
+    ls = LoopState(best_x=arrays["best_x"], best_loss=float(arrays["best_loss"]), history=meta["history"],
+                   regions=meta["regions"])
     for k in LoopState.COUNTERS:
         setattr(ls, k, type(getattr(ls, k))(meta[k]))
+    if "archive_X" in arrays:
+        ls.archive = Archive(archive_size, plan.task.dim)
+        ls.archive.load(arrays)
     algo, _ = plan.start(ls.restart_idx, ls.restart_start)
     return ls, algo, state
 
@@ -257,6 +298,9 @@ def optimize(
     progress: bool = False,
     callback: Callable[[dict, np.ndarray, np.ndarray], Any] | None = None,
     stop_after: int | None = None,
+    confirm: bool = True,
+    archive_size: int = 16,
+    compiled_loop: bool = True,
     **hparams,
 ) -> Result:
     """Minimise ``task`` with algorithm ``algo`` within ``budget`` evaluations.
@@ -279,24 +323,34 @@ def optimize(
         and their losses (numpy arrays).
       stop_after: stop after this many iterations of this call (for tests of
         resumption: it simulates a kill after a checkpoint).
+      confirm: keep an archive of the ``archive_size`` best distinct designs as
+        found and report the best after re-evaluating them in float64, each
+        alone (:meth:`~codescape.tasks.Task.confirm`), at log-spaced points and
+        at the end (:mod:`codescape.optim.archive`). ``False`` reports the
+        best as found.
+      archive_size: ``K``, the designs kept for confirmation.
+      compiled_loop: run the iterations between two checkpoints as one jitted
+        program (:mod:`codescape.optim.compiled`); ``False`` runs ask,
+        evaluation and tell as separate calls (the reference; same results).
       **hparams: algorithm hyperparameters (e.g. ``sigma=0.2``).
     """
     plan = _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, dict(hparams))
-    record = plan.record()
+    record = {**plan.record(), "confirm": bool(confirm), "archive_size": int(archive_size)}
     run = RunDir(out) if out is not None else None
 
-    ls = LoopState(best_x=np.zeros(task.dim))
+    ls = LoopState(best_x=np.full(task.dim, np.nan), archive=Archive(archive_size, task.dim) if confirm else None)
     algo_obj, state = plan.start(0, 0)
     if run is not None:
         if resume and run.check_record(record) and run.has_checkpoint():
-            ls, algo_obj, state = _resume(run, plan)
+            ls, algo_obj, state = _resume(run, plan, archive_size)
         run.write_record(record)
+    points = confirmation_points(plan.population, plan.budget)
 
     ask, tell = jitted(algo_obj, "ask"), jitted(algo_obj, "tell")
-    bar = _Progress(plan.total_iterations * plan.population, progress)
+    bar = Progress(plan.total_iterations * plan.population, progress)
     t_start = time.perf_counter() - (ls.history[-1]["wall_time"] if ls.history else 0.0)
 
-    done_here = 0
+    done_here, keep_all, K = 0, callback is not None, int(archive_size)
     while ls.evals + plan.population <= plan.budget:
         if stop_after is not None and done_here >= stop_after:
             bar.close()
@@ -306,19 +360,16 @@ def optimize(
             ls.restart_best, ls.since_improve = math.inf, 0
             algo_obj, state = plan.start(ls.restart_idx, ls.it)
             ask, tell = jitted(algo_obj, "ask"), jitted(algo_obj, "tell")
-        X, state = ask(plan.key(2, ls.it), state)
-        Xe = jnp.clip(X, -1.0, 1.0)
-        L, G = _evaluate(task, Xe, algo_obj.uses_grad)
-        state = tell(state, X, L, G)
-        ls.evals += plan.population
-        ls.it += 1
-        done_here += 1
-        row = _observe(ls, Xe, L, t_start)
-        if callback is not None:
-            callback(row, np.asarray(Xe), np.asarray(L))
+        if compiled_loop:
+            n = min(checkpoint_every - ls.it % checkpoint_every, plan.total_iterations - ls.it,
+                    stop_after - done_here if stop_after is not None else plan.total_iterations)
+            state, outs = _chunk(task, algo_obj, plan, ls, state, K, keep_all, checkpoint_every, n)
+        else:
+            state, outs = _step(task, algo_obj, ask, tell, plan, ls, state, K, keep_all)
+        _fold(task, plan, ls, outs, points, t_start, callback)
+        done_here += len(outs)
         bar.update(ls.evals, ls.best_loss, ls.it)
         if ls.it % checkpoint_every == 0:
             _save(run, ls, state)
     bar.close()
-    _save(run, ls, state)
-    return Result(ls.best_x, ls.best_loss, ls.history, state, algo_obj, ls.evals, record)
+    return _finish(task, ls, state, algo_obj, record, run)

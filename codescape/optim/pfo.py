@@ -1,18 +1,19 @@
 """GC-PFO (Vaish & Brock, "Identifying and Exploiting Structure in Robot
 Co-Design", RA-L 2026, Algorithm 1), PFO, and the paper's two ablations.
 
-Per iteration ``i`` of ``iters``, for each of ``R`` regions of ``P`` particles:
+Per iteration ``i`` of ``iters``, for each of ``R`` regions of ``P`` particles
+(equation numbers as printed in the paper):
 
 1. evaluate losses ``L_rj`` and gradients (the loop does this);
 2. resample ``P`` particles with ``p_rj ∝ exp(-L_rj / tau_i)``,
-   ``tau_i = 1 / (1 + kappa i / iters)``                       (Algorithm 1);
-3. ``C_r = 1/P sum_j g_j g_j^T``                                 (Eq. covariance);
-4. ``C_r = V_r Lambda_r V_r^T``                                  (Eq. eigendecomposition),
+   ``tau_i = 1 / (1 + kappa i / iters)``                       (Algorithm 1, Resample);
+3. ``C_r = 1/P sum_j g_j g_j^T``                                 (Eq. (3));
+4. ``C_r = V_r Lambda_r V_r^T``                                  (Eq. (4)),
    computed from the thin SVD of the ``P x n`` gradient matrix:
    ``G / sqrt(P) = U S V^T`` gives ``Lambda = S^2`` (C has rank <= P);
 5. ``beta_r = V_r Lambda~_r``, ``Lambda~ = Lambda / (tr(Lambda)/n + eps)``
-                                                                  (Eq. bias);
-6. ``x_rj <- x_rj + sigma beta_r eta_rj``, ``eta ~ N(0, I)``    (Algorithm 1).
+                                                                  (Eq. (5));
+6. ``x_rj <- x_rj + sigma beta_r eta_rj``, ``eta ~ N(0, I)``    (Algorithm 1, Update Particles).
 
 PFO is the same filter with ``beta = I``. The perturbation covariance of GC-PFO
 is ``sigma^2 V Lambda~^2 V^T``.
@@ -32,6 +33,18 @@ Choices the paper leaves open, each an option (defaults = the literal reading):
 * ``bounds``: ``"clip"`` (default) clips particles to the box after each move;
   ``"evaluate-clipped"`` keeps them where they land and evaluates them clipped.
 * ``eps`` (default 1e-8) in Lambda~.
+* ``zero_grad``: a region whose gradients are all zero (every particle
+  diverged, or a flat landscape) has ``C = 0`` and ``beta = 0``, so under the
+  literal ``"keep"`` (default) it never moves again; ``"isotropic"`` gives such
+  a region PFO's isotropic step instead. Either way the diagnostics count it
+  as frozen.
+
+Diagnostics (recorded per region at every ``tell``, no behaviour change):
+distinct survivors of the resampling, ED of ``C`` (from its eigenvalues, as
+the analysis), the largest normalised eigenvalue ``max Lambda~`` (up to ``n``
+for rank-1 ``C``), the RMS step length ``sigma |beta eta|`` in box units, the
+fraction of coordinates on (or beyond) the bounds after the move, and whether
+the region was frozen (all gradients zero).
 
 Failures never poison the filter: non-finite losses count as ``+inf``
 (probability zero unless the whole region failed, then uniform) and their
@@ -45,6 +58,7 @@ from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .base import Algorithm, register
 
@@ -58,10 +72,15 @@ __all__ = [
     "resampling_probabilities",
     "bias",
     "gradient_eigenpairs",
+    "DIAGNOSTICS",
 ]
 
 COV_FROM = ("resampled", "evaluated")
 LOSS_SCALING = ("raw", "standardize")
+ZERO_GRAD = ("keep", "isotropic")
+
+#: per-region diagnostics recorded at every ``tell`` (:meth:`GCPFO.diagnostics`)
+DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen")
 
 
 @jax.tree_util.register_dataclass
@@ -75,6 +94,8 @@ class PFOState:
       hp: numeric hyperparameters.
       morph: ``(n,)`` bool morphology mask (used by the no-P3 ablation).
       key: PRNG key for resampling and moves, split at every ``tell``.
+      diag: per-region diagnostics of the last ``tell``, each ``(R,)``
+        (``DIAGNOSTICS``; see :meth:`GCPFO.diagnostics`).
     """
 
     x: jax.Array
@@ -82,11 +103,12 @@ class PFOState:
     hp: dict
     morph: jax.Array
     key: jax.Array
+    diag: dict
 
 
 def temperature(i, iters, kappa):
     """``tau_i = 1 / (1 + kappa * i / iters)`` (Algorithm 1)."""
-    return 1.0 / (1.0 + kappa * (i / iters))
+    return 1.0 / (1.0 + kappa * (i / iters))  # Algorithm 1: tau_t = 1 / (1 + kappa i / iters)
 
 
 def resampling_probabilities(losses, tau, scaling: str = "raw"):
@@ -102,14 +124,14 @@ def resampling_probabilities(losses, tau, scaling: str = "raw"):
         mean = jnp.sum(jnp.where(finite, losses, 0.0), -1, keepdims=True) / n
         var = jnp.sum(jnp.where(finite, (losses - mean) ** 2, 0.0), -1, keepdims=True) / n
         losses = (losses - mean) / jnp.sqrt(var + 1e-12)
-    logits = jnp.where(finite, -losses / tau, -jnp.inf)
+    logits = jnp.where(finite, -losses / tau, -jnp.inf)  # Algorithm 1: p_rj ∝ exp(-L_rj / tau)
     any_finite = finite.any(-1, keepdims=True)
     logits = jnp.where(any_finite, logits, 0.0)
     return jax.nn.softmax(logits, axis=-1)
 
 
 def gradient_eigenpairs(G):
-    """Eigenpairs of ``C = G^T G / P`` from the thin SVD of ``G`` (``(P, n)``).
+    """Eigenpairs of ``C = G^T G / P`` (Eqs. (3) and (4)) from the thin SVD of ``G`` (``(P, n)``).
 
     Returns:
       ``(lam, V)``: ``lam`` of shape ``(k,)`` descending, ``V`` of shape
@@ -117,12 +139,14 @@ def gradient_eigenpairs(G):
       of C are zero.
     """
     P = G.shape[0]
+    # Eq. (3): C = 1/P sum_j g_j g_j^T = (G / sqrt(P))^T (G / sqrt(P));
+    # Eq. (4): C = V Lambda V^T with V = vt^T and Lambda = s^2 (descending)
     _, s, vt = jnp.linalg.svd(G / jnp.sqrt(P), full_matrices=False)
     return s**2, vt.T
 
 
 def bias(lam, V, n: int, eps):
-    """``beta = V Lambda~``, ``Lambda~ = Lambda / (tr(Lambda)/n + eps)`` (Eq. bias).
+    """``beta = V Lambda~``, ``Lambda~ = Lambda / (tr(Lambda)/n + eps)`` (Eq. (5)).
 
     Args:
       lam: ``(k,)`` eigenvalues (the zero ones may be omitted: they add nothing
@@ -130,8 +154,8 @@ def bias(lam, V, n: int, eps):
       V: ``(n, k)`` eigenvectors.
       n: the ambient dimension (the trace is averaged over all n eigenvalues).
     """
-    lam_t = lam / (jnp.sum(lam) / n + eps)
-    return V * lam_t[None, :]
+    lam_t = lam / (jnp.sum(lam) / n + eps)  # Eq. (5): Lambda~ = Lambda / (tr(Lambda) / n + eps)
+    return V * lam_t[None, :]  # Eq. (5): beta = V Lambda~
 
 
 @register
@@ -143,10 +167,10 @@ class GCPFO(Algorithm):
       particles: particles per region ``P`` (regions ``R = population / P``).
       sigma: step size in box units.
       kappa: annealing rate of the temperature.
-      eps: the epsilon of Eq. (bias).
+      eps: the epsilon of Eq. (5).
       init_spread: spread of the particles around their region mean at start
         (None: ``sigma``).
-      cov_from, loss_scaling: see the module docstring.
+      cov_from, loss_scaling, zero_grad: see the module docstring.
     """
 
     name: ClassVar[str] = "gc-pfo"
@@ -160,6 +184,7 @@ class GCPFO(Algorithm):
     init_spread: float | None = None
     cov_from: str = "resampled"
     loss_scaling: str = "raw"
+    zero_grad: str = "keep"
 
     @property
     def init_spread_value(self) -> float:
@@ -182,6 +207,8 @@ class GCPFO(Algorithm):
             raise ValueError(f"cov_from must be one of {COV_FROM}, got {self.cov_from!r}")
         if self.loss_scaling not in LOSS_SCALING:
             raise ValueError(f"loss_scaling must be one of {LOSS_SCALING}, got {self.loss_scaling!r}")
+        if self.zero_grad not in ZERO_GRAD:
+            raise ValueError(f"zero_grad must be one of {ZERO_GRAD}, got {self.zero_grad!r}")
 
     @property
     def regions(self) -> int:
@@ -202,16 +229,25 @@ class GCPFO(Algorithm):
         means = self.uniform_start(k_mean, (R, 1, dim))
         x = means + hp["init_spread"] * jax.random.normal(k_x, (R, P, dim))
         morph = jnp.zeros(dim, bool) if morphology is None else jnp.asarray(morphology, bool)
-        return PFOState(x=self.keep(x), iteration=jnp.asarray(0, jnp.int32), hp=hp, morph=morph, key=key)
+        diag = {k: jnp.zeros((R,), jnp.float32) for k in self.diagnostic_names}
+        return PFOState(x=self.keep(x), iteration=jnp.asarray(0, jnp.int32), hp=hp, morph=morph, key=key, diag=diag)
+
+    @property
+    def diagnostic_names(self) -> tuple[str, ...]:
+        """``DIAGNOSTICS``; without gradients (PFO) there is no ``C``, so no ``ed`` or ``lam_max``."""
+        return DIAGNOSTICS if self.uses_grad else tuple(k for k in DIAGNOSTICS if k not in ("ed", "lam_max"))
+
+    def diagnostics(self, state: PFOState) -> dict:
+        """Per-region diagnostics of the last ``tell``: ``{name: (R,)}`` (``DIAGNOSTICS``)."""
+        return state.diag
 
     def ask(self, key, state: PFOState):
         R, P, n = state.x.shape
         return state.x.reshape(R * P, n), state
 
     # the search direction of one region: (n, k) matrix B with step sigma * B @ eta
-    def directions(self, G, i, state: PFOState):
-        lam, V = gradient_eigenpairs(G)
-        return bias(lam, V, G.shape[-1], state.hp["eps"])
+    def directions(self, lam, V, i, state: PFOState):
+        return bias(lam, V, V.shape[0], state.hp["eps"])
 
     def step_mask(self, key, state: PFOState, shape):
         """Multiplicative mask on the steps (all ones except in the no-P3 ablation)."""
@@ -224,6 +260,7 @@ class GCPFO(Algorithm):
         i = state.iteration
         key, k_res, k_eta, k_mask = jax.random.split(state.key, 4)
 
+        # Algorithm 1, Resample: p_rj ∝ exp(-L_rj / tau_i)
         tau = temperature(i.astype(L.dtype), self.iterations, state.hp["kappa"])
         probs = resampling_probabilities(L, tau, self.loss_scaling)  # (R, P)
         idx = jax.vmap(lambda k, p: jax.random.choice(k, P, (P,), p=p))(jax.random.split(k_res, R), probs)
@@ -234,16 +271,38 @@ class GCPFO(Algorithm):
             G = jnp.where(jnp.isfinite(L)[..., None] & jnp.isfinite(G), G, 0.0)
             if self.cov_from == "resampled":
                 G = jnp.take_along_axis(G, idx[..., None], axis=1)
-            B = jax.vmap(lambda g: self.directions(g, i, state))(G)  # (R, n, k)
+            # Algorithm 1, Identify Task-Relevant Dimensions: Eqs. (3), (4), (5) per region
+            lam, V = jax.vmap(gradient_eigenpairs)(G)  # (R, k), (R, n, k)
+            B = jax.vmap(lambda l, v: self.directions(l, v, i, state))(lam, V)  # (R, n, k)
             eta = jax.random.normal(k_eta, (R, P, B.shape[-1]), X.dtype)
             step = jnp.einsum("rnk,rpk->rpn", B, eta)
+            frozen = jnp.all(G == 0, axis=(1, 2))  # (R,)
+            if self.zero_grad == "isotropic":
+                iso = jax.random.normal(jax.random.fold_in(k_eta, 1), (R, P, n), X.dtype)
+                step = jnp.where(frozen[:, None, None], iso, step)
+            total = jnp.sum(lam, axis=1)
+            p = lam / jnp.where(total > 0, total, 1.0)[:, None]
+            ed = jnp.where(total > 0, jnp.exp(-jnp.sum(jnp.where(p > 0, p * jnp.log(jnp.where(p > 0, p, 1.0)), 0.0), axis=1)), 0.0)
+            lam_max = lam[:, 0] / (total / n + state.hp["eps"])
         else:
             step = jax.random.normal(k_eta, (R, P, n), X.dtype)
+            frozen = jnp.zeros((R,), bool)
+            ed = lam_max = None
         mask = self.step_mask(k_mask, state, (R, P, n))
         if mask is not None:
             step = step * mask
-        x_new = x_res + state.hp["sigma"] * step
-        return PFOState(x=self.keep(x_new), iteration=i + 1, hp=state.hp, morph=state.morph, key=key)
+        x_new = x_res + state.hp["sigma"] * step  # Algorithm 1, Update: x <- x + sigma beta eta
+        kept = self.keep(x_new)
+        diag = {
+            "survivors": jax.vmap(lambda ix: jnp.sum(jnp.zeros(P, X.dtype).at[ix].set(1.0)))(idx),
+            "ed": ed,
+            "lam_max": lam_max,
+            "step_rms": jnp.sqrt(jnp.mean(jnp.sum((state.hp["sigma"] * step) ** 2, axis=2), axis=1)),
+            "on_bounds": jnp.mean(jnp.abs(kept) >= 1.0, axis=(1, 2)),
+            "frozen": frozen,
+        }
+        diag = {k: v.astype(jnp.float32) for k, v in diag.items() if k in self.diagnostic_names}
+        return PFOState(x=kept, iteration=i + 1, hp=state.hp, morph=state.morph, key=key, diag=diag)
 
 
 @register
@@ -264,9 +323,8 @@ class GCPFONoP2(GCPFO):
 
     name: ClassVar[str] = "gc-pfo-no-p2"
 
-    def directions(self, G, i, state):
-        lam, V = gradient_eigenpairs(G)
-        n = G.shape[-1]
+    def directions(self, lam, V, i, state):
+        n = V.shape[0]
         frac = jnp.where(self.iterations > 1, i / jnp.maximum(self.iterations - 1, 1), 1.0)
         k = jnp.round(n - (n - 1) * jnp.clip(frac, 0.0, 1.0))
         lam = jnp.where(jnp.arange(lam.shape[0]) < k, lam, 0.0)
@@ -283,6 +341,15 @@ class GCPFONoP3(GCPFO):
 
     name: ClassVar[str] = "gc-pfo-no-p3"
     after: int = 20
+
+    def init(self, key, dim: int, morphology=None) -> PFOState:
+        m = None if morphology is None else np.asarray(morphology, bool)
+        if m is None or m.shape != (dim,) or m.all() or not m.any():
+            raise ValueError(
+                "gc-pfo-no-p3 needs the task's morphology mask, with both morphology and control "
+                f"parameters (shape ({dim},)); got {None if m is None else f'{int(m.sum())} of {m.size} morphology'}"
+            )
+        return super().init(key, dim, morphology=m)
 
     def step_mask(self, key, state, shape):
         R, P, n = shape

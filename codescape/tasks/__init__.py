@@ -1,6 +1,6 @@
 """Co-design tasks: design spaces, the task interface, the registry, the four paper tasks."""
 
-from .base import Task, TaskInfo, config_class, config_keys, custom, from_record, make, names, register
+from .base import Task, TaskInfo, config_class, config_keys, confirm, custom, from_record, make, names, register
 from .locomotion import LocomotionConfig, LocomotionRollout, LocomotionTask, lattice_robot, locomotion_design_space
 from .manipulation import ManipulationConfig, ManipulationRollout, ManipulationTask
 from .space import DesignSpace
@@ -10,6 +10,7 @@ __all__ = [
     "Task",
     "TaskInfo",
     "custom",
+    "confirm",
     "make",
     "from_record",
     "names",

@@ -11,17 +11,18 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .. import config as ccfg
-from .._devices import BatchedFn
+from ..devices import BatchedFn
 from .space import DesignSpace
 
-__all__ = ["Task", "TaskInfo", "custom", "register", "make", "from_record", "names", "config_keys", "config_class"]
+__all__ = ["Task", "TaskInfo", "confirm", "custom", "register", "make", "from_record", "names", "config_keys", "config_class"]
 
 
 @dataclass(frozen=True)
@@ -35,12 +36,16 @@ class TaskInfo:
         N; None: ``max(100, ceil(1.25 dim))``, more samples than dimensions).
       region_sigma: standard deviation of a region's Gaussian in box units.
       description: one line for listings.
+      small: configuration overrides that make a small, quick version of the
+        task (short horizon, few environments) for tests and smoke studies:
+        ``tasks.make(name, **task.info.small)``.
     """
 
     population: int = 500
     region_samples: int | None = None
     region_sigma: float = 0.2
     description: str = ""
+    small: dict = field(default_factory=dict)
 
 
 class Task:
@@ -138,6 +143,12 @@ class Task:
         """
         return self._bvg(self._check_batch(X))
 
+    def evaluator(self, with_grad: bool):
+        """``X -> losses`` (or ``(losses, grads)``) for use inside another jitted
+        program: the batched, device-sharded path of :meth:`batch_loss` /
+        :meth:`batch_value_and_grad`, traceable (the compiled run loop uses it)."""
+        return self._bvg.traced if with_grad else self._bl.traced
+
     def _value_and_grad(self, X):
         def block(X):
             def total(X):
@@ -154,6 +165,31 @@ class Task:
         Xp = jnp.concatenate([X, jnp.broadcast_to(X[:1], (n * sb - b, X.shape[1]))])
         losses, grads = jax.lax.map(block, Xp.reshape(n, sb, X.shape[1]))
         return losses.reshape(-1)[:b], grads.reshape(n * sb, -1)[:b]
+
+    def confirm(self, X, chunk: int = 8) -> np.ndarray:
+        """Float64 losses ``(B,)`` of designs ``X`` ``(B, dim)``, each evaluated alone.
+
+        The canonical path for reported numbers: every design runs through the
+        same compiled single-design program (``lax.map`` over batches of one,
+        on one device) in float64, so its loss depends neither on the batch it
+        was found in nor on the device count. Rows are padded to a multiple of
+        ``chunk`` so repeated calls reuse one compilation.
+        """
+        X = np.asarray(X, np.float64)
+        if X.ndim != 2 or X.shape[1] != self.dim:
+            raise ValueError(f"{self.name}: designs must have shape (B, {self.dim}); got {X.shape}")
+        b = X.shape[0]
+        if b == 0:
+            return np.zeros(0)
+        bp = -(-b // chunk) * chunk
+        Xp = np.concatenate([X, np.broadcast_to(X[:1], (bp - b, self.dim))])
+
+        def build():
+            return jax.jit(lambda X: jax.lax.map(lambda x: self._batch_loss(x[None])[0], X))
+
+        with jax.enable_x64(True):
+            fn = self._cached(("confirm", bp), build)
+            return np.asarray(fn(jnp.asarray(Xp, jnp.float64)), np.float64)[:b]
 
     def rollout(self, x, frames: int | None = None):
         """The trajectory of one design, for rendering and analysis (task-specific).
@@ -184,6 +220,12 @@ class Task:
 
     def __repr__(self) -> str:
         return f"<Task {self.name} dim={self.dim}>"
+
+
+def confirm(task: Task, X) -> np.ndarray:
+    """Float64 losses of designs ``X`` ``(B, dim)`` of ``task``, each evaluated alone
+    through one canonical single-design path (:meth:`Task.confirm`)."""
+    return task.confirm(X)
 
 
 class CustomTask(Task):

@@ -17,7 +17,9 @@ the negative of the paper's quality, Eq. (1).
 Documented behaviours of the jitted losses (they never raise):
 
 * coordinates outside ``[-1, 1]`` are clipped to the box before simulation
-  (the physics is undefined outside it: stiffness could turn negative);
+  (the physics is undefined outside it: stiffness could turn negative); the
+  clip passes the one-sided derivative from inside the box at exactly +-1
+  (:func:`~codescape.tasks.space.clip_to_box`);
 * a design with a NaN or inf coordinate, or one that diverges (a spring
   longer than ``divergence_ratio`` x its nominal length at any step), gets the
   finite loss ``diverged_loss`` (default 10.0, worse than any robot that walks)
@@ -37,7 +39,7 @@ import numpy as np
 
 from ..physics import mass_spring as ms
 from .base import Task, TaskInfo, register
-from .space import DesignSpace
+from .space import DesignSpace, clip_to_box
 
 __all__ = [
     "LocomotionConfig",
@@ -119,8 +121,10 @@ def locomotion_design_space(robot: ms.Model) -> DesignSpace:
 #: The paper's population and region samples per robot (section "Benchmarks",
 #: "Sampling Gradients Across Regions").
 ROBOT_INFO = {
-    "locomotion_84": TaskInfo(population=250, region_samples=100, description="4 actuators, 72 + 12 dims"),
-    "locomotion_155": TaskInfo(population=500, region_samples=200, description="11 actuators, 122 + 33 dims"),
+    "locomotion_84": TaskInfo(population=250, region_samples=100, description="4 actuators, 72 + 12 dims",
+                              small={"steps": 100}),
+    "locomotion_155": TaskInfo(population=500, region_samples=200, description="11 actuators, 122 + 33 dims",
+                               small={"steps": 100}),
 }
 
 
@@ -191,7 +195,7 @@ class LocomotionTask(Task):
         self.config = config or LocomotionConfig()
         self.space = locomotion_design_space(robot)
         self.name = name
-        self.info = info or TaskInfo(population=500)
+        self.info = info or TaskInfo(population=500, small={"steps": 100})
         self.worst_loss = float(self.config.diverged_loss)
         self.batch_multiple = int(self.config.batch_multiple)
 
@@ -202,7 +206,7 @@ class LocomotionTask(Task):
         (they are replaced by the box centre); all rows are clipped to the box.
         """
         bad = ~jnp.all(jnp.isfinite(X), axis=1)
-        X = jnp.where(bad[:, None], 0.0, jnp.clip(X, -1.0, 1.0))
+        X = jnp.where(bad[:, None], 0.0, clip_to_box(X))
         P = self.space.to_physical(X).T  # (dim, B)
         S, na = self.robot.n_springs, self.robot.n_actuators
         parts = jnp.split(P, np.cumsum([S, S, na, na])[:4].tolist(), axis=0)

@@ -51,7 +51,7 @@ import numpy as np
 from ..physics import ladder
 from ..physics import pbd
 from .base import Task, TaskInfo, register
-from .space import DesignSpace
+from .space import DesignSpace, clip_to_box
 
 __all__ = ["ManipulationConfig", "ManipulationTask", "ManipulationRollout"]
 
@@ -62,8 +62,10 @@ SPECS = {
 
 #: The paper's population and region samples (sections "Benchmarks", "Sampling Gradients Across Regions").
 INFO = {
-    "manipulation_216": TaskInfo(population=500, region_samples=250, description="turn an ellipse 90 degrees"),
-    "manipulation_320": TaskInfo(population=500, region_samples=350, description="turn an ellipse 180 degrees"),
+    "manipulation_216": TaskInfo(population=500, region_samples=250, description="turn an ellipse 90 degrees",
+                                 small={"steps": 60, "n_envs": 2}),
+    "manipulation_320": TaskInfo(population=500, region_samples=350, description="turn an ellipse 180 degrees",
+                                 small={"steps": 60, "n_envs": 2}),
 }
 
 
@@ -247,7 +249,7 @@ class ManipulationTask(Task):
         """
         cfg, lad = self.config, self.ladder
         bad = ~jnp.all(jnp.isfinite(X), axis=1)
-        X = jnp.where(bad[:, None], 0.0, jnp.clip(X, -1.0, 1.0))
+        X = jnp.where(bad[:, None], 0.0, clip_to_box(X))
         P = self.space.to_physical(X).T
         parts = self.split(P)
         x0 = self.initial_positions(parts)  # (P, 2, B)

@@ -12,7 +12,18 @@ from dataclasses import dataclass, field
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["DesignSpace"]
+__all__ = ["DesignSpace", "clip_to_box"]
+
+
+def clip_to_box(X):
+    """``X`` clipped to ``[-1, 1]`` with the one-sided derivative at the bounds.
+
+    ``jnp.clip`` differentiates to 0.5 at exactly +-1 (a tie of ``min``/``max``),
+    and GC-PFO's clipped particles sit exactly there. This clip passes the
+    derivative from inside the box, 1 on ``[-1, 1]`` (bounds included) and 0
+    outside, so a coordinate on a bound gets the loss's own slope there.
+    """
+    return jnp.where(X > 1.0, 1.0, jnp.where(X < -1.0, -1.0, X))
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,107 @@
+"""Many runs in one program: seeds x numeric hyperparameter values of one algorithm.
+
+``optimize_many`` vmaps ``ask`` and ``tell`` over the runs' stacked states and
+evaluates every run's population in one device-sharded batch, so a sweep fills
+the devices with ``runs x population`` designs per call. Each run keeps its own
+keys (from its seed), archive, confirmation and history, exactly as
+:func:`~codescape.optim.loop.optimize` would; only the float32 evaluation is
+shared, so numbers agree with single runs up to float32 batch effects (see
+``docs/performance.md``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..runs import RunDir
+from . import compiled
+from .archive import Archive, confirmation_points
+from .loop import LoopState, _finish, _fold, _plan
+from .result import Progress, Result
+
+__all__ = ["optimize_many", "run_name"]
+
+
+def run_name(seed: int, hp: dict) -> str:
+    """The directory name of one run of a sweep: ``seed3-sigma=0.2``."""
+    return "-".join([f"seed{seed}"] + [f"{k}={v}" for k, v in sorted(hp.items())])
+
+
+def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budget: int | None = None, *,
+                  population: int | None = None, out=None, checkpoint_every: int = 5, progress: bool = False,
+                  confirm: bool = True, archive_size: int = 16, **fixed) -> list[Result]:
+    """Run ``seeds x product(hparams values)`` independent runs of ``algo`` as one program.
+
+    Args:
+      task: any task.
+      algo: an algorithm name.
+      seeds: the runs' seeds.
+      hparams: numeric hyperparameters to sweep, ``{name: [values]}`` (names
+        from the algorithm's ``numeric``; static choices go in ``fixed``).
+      budget, population, confirm, archive_size: as :func:`optimize`, per run.
+      out: a directory; each run writes ``out/<run_name>/`` (record, history,
+        best) at the end.
+      checkpoint_every: iterations per compiled chunk (progress in between).
+      **fixed: hyperparameters shared by every run.
+
+    Returns:
+      one :class:`Result` per run, seeds varying fastest within each
+      hyperparameter combination (the order of :func:`itertools.product`).
+    """
+    hparams = {k: list(v) for k, v in (hparams or {}).items()}
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("optimize_many needs at least one seed")
+    if any(k in ("restarts", "patience", "max_restart_iterations") for k in fixed):
+        raise ValueError("optimize_many runs without restarts; use optimize for each restarting run")
+    combos = [dict(zip(hparams, vals)) for vals in itertools.product(*hparams.values())] or [{}]
+    plans = []
+    for hp in combos:
+        for seed in seeds:
+            plans.append(_plan(task, algo, budget, seed, population, False, 10, 250, {**fixed, **hp}))
+    base = plans[0].base
+    numeric = set(type(base).numeric)
+    bad = sorted(set(hparams) - numeric)
+    if bad:
+        raise ValueError(f"optimize_many sweeps numeric hyperparameters only; {bad} are not among "
+                         f"{sorted(numeric)} of {base.name} (pass static choices as keywords)")
+    if any(p.base.static() != base.static() for p in plans):
+        raise ValueError("every run of optimize_many must share the algorithm's static choices")
+    plan0 = plans[0]
+    R, dim, K = len(plans), task.dim, int(archive_size)
+    states = [p.start(0, 0)[1] for p in plans]
+    stacked = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *states)
+    roots = jnp.stack([jax.random.fold_in(jax.random.PRNGKey(p.seed), 2) for p in plans])
+    lss = [LoopState(best_x=np.full(dim, np.nan), archive=Archive(K, dim) if confirm else None) for _ in plans]
+    points = confirmation_points(plan0.population, plan0.budget)
+    prog = compiled.many_program(task, base, plan0, checkpoint_every, K, R)
+    bar = Progress(plan0.total_iterations * plan0.population * R, progress)
+    t_start = time.perf_counter()
+    while lss[0].it < plan0.total_iterations:
+        n = min(checkpoint_every, plan0.total_iterations - lss[0].it)
+        its = jnp.full((R,), lss[0].it, jnp.int32)
+        stacked, _, outs = prog(stacked, its, roots, jnp.asarray(n, jnp.int32))
+        per_iter = compiled.unstack(outs)  # [iteration][field][run, ...]
+        for r, (p, ls) in enumerate(zip(plans, lss)):
+            _fold(task, p, ls, [jax.tree_util.tree_map(lambda a: a[r], o) for o in per_iter], points, t_start)
+        bar.update(sum(ls.evals for ls in lss), min(ls.best_loss for ls in lss), lss[0].it)
+    bar.close()
+    results = []
+    for r, (p, ls) in enumerate(zip(plans, lss)):
+        state = jax.tree_util.tree_map(lambda a: a[r], stacked)
+        algo_r = dataclasses.replace(p.base)
+        record = {**p.record(), "confirm": bool(confirm), "archive_size": K, "optimize_many": True}
+        run = None
+        if out is not None:
+            hp = {k: getattr(p.base, k) for k in hparams}
+            run = RunDir(Path(out) / run_name(p.seed, hp))
+            run.write_record(record)
+        results.append(_finish(task, ls, state, algo_r, record, run))
+    return results

@@ -1,0 +1,89 @@
+"""What a run returns, and its progress bar."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .base import Algorithm
+
+__all__ = ["Result", "Progress"]
+
+
+@dataclass
+class Result:
+    """Outcome of :func:`optimize`.
+
+    Attributes:
+      best_x: ``(dim,)`` the best *confirmed* design (normalised box; as
+        evaluated): the lowest float64 loss among the run's archive of the best
+        distinct designs as found (:mod:`codescape.optim.archive`). NaN if the
+        run never found a finite loss.
+      best_loss: its float64 loss (``inf`` if none was finite).
+      found_loss: the same design's loss as found during the search.
+      precision: what ``best_loss`` is: ``"float64"`` (confirmed) or, with
+        ``confirm=False``, the search's own dtype (as found).
+      found_best_loss: the lowest loss seen during the search (as found; it is
+        biased low by rounding on chaotic tasks, so it is not the headline).
+      history: one dict per iteration with ``HISTORY_COLUMNS``;
+        ``confirmed_best_loss`` is set at the confirmation points (log-spaced
+        in evaluations, and the end) and NaN elsewhere.
+      archive_X, archive_found, archive_confirmed: the run's archive at the
+        end: ``(K, dim)`` best distinct designs as found, their as-found and
+        float64 losses (None with ``confirm=False``).
+      confirm_seconds: wall time spent confirming.
+      regions: per-region diagnostics, one dict per region and iteration
+        (``diagnostics.REGION_COLUMNS``; empty for algorithms without regions).
+      state: the algorithm's final state.
+      algorithm: the algorithm (with its hyperparameters).
+      evaluations: loss evaluations spent.
+      config: the run's record (task, algorithm, seed, budget, versions).
+    """
+
+    best_x: np.ndarray
+    best_loss: float
+    history: list[dict]
+    state: Any
+    algorithm: Algorithm
+    evaluations: int
+    config: dict = field(default_factory=dict)
+    found_loss: float = math.inf
+    precision: str = "float64"
+    found_best_loss: float = math.inf
+    regions: list[dict] = field(default_factory=list)
+    confirm_seconds: float = 0.0
+    archive_X: np.ndarray | None = None
+    archive_found: np.ndarray | None = None
+    archive_confirmed: np.ndarray | None = None
+
+    def column(self, name: str) -> np.ndarray:
+        return np.asarray([row[name] for row in self.history])
+
+
+class Progress:
+    """A one-line progress bar on stderr: evaluations, best loss, rate, ETA."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled, self.t0 = total, enabled, time.perf_counter()
+
+    def update(self, evals: int, best: float, it: int):
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        rate = evals / el if el > 0 else 0.0
+        frac = evals / self.total
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        eta = (self.total - evals) / rate if rate > 0 else float("nan")
+        sys.stderr.write(
+            f"\r[{bar}] {evals}/{self.total} evals  it {it}  best {best:.5g}  {rate:,.0f} evals/s  eta {eta:.0f}s "
+        )
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
