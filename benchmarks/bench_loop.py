@@ -2,11 +2,14 @@
 
 For every task and algorithm: the bare evaluation (``batch_value_and_grad`` for
 algorithms that use gradients, ``batch_loss`` otherwise) at the run's
-population, best of ``--repeat`` calls after a compile call; then ``optimize``
+population, best of ``--repeat`` calls after a compile call, on random designs
+(``bare``) and on the designs of the run's last iteration (``own``: the cost depends on
+the designs, diverging ones cost more); then ``optimize``
 for ``--iterations`` iterations with the compiled loop, the step-by-step loop,
-and the compiled loop with float64 confirmation, each timed on a second run
-(the first compiles). Prints evaluations per second and the loop's share of the
-bare rate.
+and the default loop with float64 confirmation, each timed on a second run
+(the first compiles); the compiled loop only where
+:func:`codescape.devices.whole_programs_ok` (one device, or not XLA:CPU). Prints
+evaluations per second and each loop's share of the ``own`` rate.
 
     XLA_FLAGS=--xla_force_host_platform_device_count=2 python benchmarks/bench_loop.py
     python benchmarks/bench_loop.py --tasks manipulation_320 --steps 200 --n-envs 2 --algos gc-pfo
@@ -27,11 +30,13 @@ import jax.numpy as jnp
 import numpy as np
 
 import codescape as cs
-from codescape import optim, tasks
+from codescape import devices, optim, tasks
 
 
-def bare_rate(task, uses_grad: bool, population: int, repeat: int) -> float:
-    X = jnp.asarray(np.random.default_rng(0).uniform(-1, 1, (population, task.dim)), jnp.float32)
+def bare_rate(task, uses_grad: bool, population: int, repeat: int, X=None) -> float:
+    if X is None:
+        X = np.random.default_rng(0).uniform(-1, 1, (population, task.dim))
+    X = jnp.asarray(X, jnp.float32)
     fn = task.batch_value_and_grad if uses_grad else task.batch_loss
     jax.block_until_ready(fn(X))
     best = float("inf")
@@ -51,6 +56,16 @@ def loop_rate(task, algo: str, iterations: int, **kw) -> float:
     return budget / (time.perf_counter() - t0)
 
 
+def last_designs(task, algo: str, iterations: int):
+    """The candidates of a run's last iteration: the evaluation's cost depends on the
+    designs (diverging ones cost more on XLA:CPU), so the loop is also compared with the
+    bare evaluation of what it evaluates."""
+    seen = {}
+    cs.optimize(task, algo, budget=iterations * task.info.population, seed=1, confirm=False, compiled_loop=False,
+                callback=lambda row, X, L: seen.update(X=X))
+    return seen["X"]
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--tasks", nargs="*", default=["locomotion_84", "locomotion_155"])
@@ -63,8 +78,9 @@ def main():
     args = p.parse_args()
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
           f"devices: {len(jax.devices())} x {jax.devices()[0].platform}; jax {jax.__version__}")
-    print(f"{'task':16s} {'algo':13s} {'bare/s':>9s} {'loop/s':>9s} {'share':>6s} {'step/s':>9s} "
-          f"{'share':>6s} {'+conf/s':>9s} {'share':>6s}")
+    print(f"{'task':16s} {'algo':13s} {'bare/s':>9s} {'own/s':>9s} {'loop/s':>9s} {'share':>6s} {'step/s':>9s} "
+          f"{'share':>6s} {'+conf/s':>9s} {'share':>6s}   (shares of own/s)")
+    whole = devices.whole_programs_ok()
     for name in args.tasks:
         cfg = {k: v for k, v in (("steps", args.steps), ("n_envs", args.n_envs)) if v is not None}
         task = tasks.make(name, **cfg)
@@ -72,11 +88,14 @@ def main():
         for algo in args.algos or optim.names():
             uses_grad = optim.make(algo).uses_grad
             bare = bare_rate(task, uses_grad, pop, args.repeat)
-            comp = loop_rate(task, algo, args.iterations, confirm=False)
+            own = bare_rate(task, uses_grad, pop, args.repeat, last_designs(task, algo, args.iterations))
+            # the compiled loop only where one whole program is safe (several
+            # XLA:CPU host devices deadlock, see codescape.devices.whole_programs_ok)
+            comp = loop_rate(task, algo, args.iterations, confirm=False, compiled_loop=True) if whole else float("nan")
             step = loop_rate(task, algo, args.iterations, confirm=False, compiled_loop=False)
-            conf = loop_rate(task, algo, args.iterations, confirm=True)
-            print(f"{name:16s} {algo:13s} {bare:9.1f} {comp:9.1f} {comp / bare:6.0%} {step:9.1f} {step / bare:6.0%} "
-                  f"{conf:9.1f} {conf / bare:6.0%}", flush=True)
+            conf = loop_rate(task, algo, args.iterations, confirm=True)  # what optimize does by default
+            print(f"{name:16s} {algo:13s} {bare:9.1f} {own:9.1f} {comp:9.1f} {comp / own:6.0%} {step:9.1f} "
+                  f"{step / own:6.0%} {conf:9.1f} {conf / own:6.0%}", flush=True)
         if args.many:
             algo = (args.algos or ["gc-pfo"])[0]
             seeds = list(range(args.many))

@@ -9,13 +9,27 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
-__all__ = ["BatchedFn", "batch_mesh"]
+__all__ = ["BatchedFn", "batch_mesh", "whole_programs_ok"]
 
 
 def batch_mesh(devices=None) -> Mesh:
     """A 1-D mesh named ``"batch"`` over ``devices`` (default: all visible)."""
     devices = jax.devices() if devices is None else list(devices)
     return Mesh(np.array(devices), ("batch",))
+
+
+def whole_programs_ok(devices=None) -> bool:
+    """Whether one jitted program may hold both a sharded evaluation and an
+    optimiser's update (the compiled run loop).
+
+    False on XLA:CPU with more than one host device: there, a program holding
+    the sharded value-and-grad and GC-PFO's ``tell`` never returns (both
+    threads idle; seen with jax 0.10.2 for every GC-PFO variant, not for PFO,
+    SGD, Adam, CMA-ES or GA). The run loop then evaluates each iteration as
+    its own sharded call (``docs/performance.md``).
+    """
+    devices = jax.devices() if devices is None else list(devices)
+    return len(devices) == 1 or devices[0].platform != "cpu"
 
 
 class BatchedFn:

@@ -24,7 +24,7 @@ import numpy as np
 
 from .base import sanitize
 
-__all__ = ["chunk_program", "Carry", "iteration_outputs"]
+__all__ = ["chunk_program", "many_program", "many_step", "Carry", "iteration_outputs"]
 
 _PROGRAMS: dict[tuple, Any] = {}
 
@@ -171,3 +171,42 @@ def many_program(task, algo, plan, chunk: int, K: int, runs: int):
     fn = jax.jit(program)
     _PROGRAMS[key] = (task, fn)
     return fn
+
+
+def many_step(task, algo, plan, K: int, runs: int):
+    """One iteration of :func:`many_program`'s runs with the evaluation as its
+    own sharded call (for devices where one whole program may deadlock,
+    :func:`codescape.devices.whole_programs_ok`): ``fn(states, its, roots) ->
+    (states, its, outputs)``, ``outputs`` with a leading axis of one iteration."""
+    key = ("many-step", id(task), algo.static(), plan.population, K, runs)
+    if key in _PROGRAMS and _PROGRAMS[key][0] is task:
+        return _PROGRAMS[key][1]
+    a = algo.static()
+    K = min(K, plan.population)
+
+    @jax.jit
+    def ask(states, its, roots):
+        keys = jax.vmap(jax.random.fold_in)(roots, its)
+        X, states = jax.vmap(a.ask)(keys, states)
+        return X, jnp.clip(X, -1.0, 1.0), states
+
+    @jax.jit
+    def tell(states, X, Xe, L, G):
+        states = jax.vmap(a.tell)(states, X, L, G)
+        outs = jax.vmap(lambda x, l, s: iteration_outputs(x, l, K, False, a.diagnostics(s)))(Xe, L, states)
+        return states, jax.tree_util.tree_map(lambda v: v[None], {**outs, "valid": jnp.ones((runs,), bool)})
+
+    def step(states, its, roots):
+        X, Xe, states = ask(states, its, roots)
+        flat = Xe.reshape(-1, Xe.shape[-1])
+        if a.uses_grad:
+            L, G = sanitize(*task.batch_value_and_grad(flat))
+            G = G.reshape(X.shape)
+        else:
+            L, G = sanitize(task.batch_loss(flat), None)
+        states, outs = tell(states, X, Xe, L.reshape(X.shape[:2]), G)
+        outs["valid"] = outs["valid"][:, 0]
+        return states, its + 1, outs
+
+    _PROGRAMS[key] = (task, step)
+    return step

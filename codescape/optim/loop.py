@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import devices
 from .. import io as cio
 from ..config import to_dict
 from ..runs import RunDir
@@ -300,7 +301,7 @@ def optimize(
     stop_after: int | None = None,
     confirm: bool = True,
     archive_size: int = 16,
-    compiled_loop: bool = True,
+    compiled_loop: bool | None = None,
     **hparams,
 ) -> Result:
     """Minimise ``task`` with algorithm ``algo`` within ``budget`` evaluations.
@@ -332,9 +333,14 @@ def optimize(
       compiled_loop: run the iterations between two checkpoints as one jitted
         program (:mod:`codescape.optim.compiled`); ``False`` runs ask,
         evaluation and tell as separate calls (the reference; same results).
+        ``None`` (default): compiled unless the devices are several XLA:CPU
+        host devices, where such a program can deadlock
+        (:func:`codescape.devices.whole_programs_ok`).
       **hparams: algorithm hyperparameters (e.g. ``sigma=0.2``).
     """
     plan = _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, dict(hparams))
+    if compiled_loop is None:
+        compiled_loop = devices.whole_programs_ok()
     record = {**plan.record(), "confirm": bool(confirm), "archive_size": int(archive_size)}
     run = RunDir(out) if out is not None else None
 

@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import devices
 from ..runs import RunDir
 from . import compiled
 from .archive import Archive, confirmation_points
@@ -81,13 +82,18 @@ def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budg
     roots = jnp.stack([jax.random.fold_in(jax.random.PRNGKey(p.seed), 2) for p in plans])
     lss = [LoopState(best_x=np.full(dim, np.nan), archive=Archive(K, dim) if confirm else None) for _ in plans]
     points = confirmation_points(plan0.population, plan0.budget)
-    prog = compiled.many_program(task, base, plan0, checkpoint_every, K, R)
+    whole = devices.whole_programs_ok()
+    prog = compiled.many_program(task, base, plan0, checkpoint_every, K, R) if whole else None
+    step = None if whole else compiled.many_step(task, base, plan0, K, R)
     bar = Progress(plan0.total_iterations * plan0.population * R, progress)
     t_start = time.perf_counter()
     while lss[0].it < plan0.total_iterations:
         n = min(checkpoint_every, plan0.total_iterations - lss[0].it)
         its = jnp.full((R,), lss[0].it, jnp.int32)
-        stacked, _, outs = prog(stacked, its, roots, jnp.asarray(n, jnp.int32))
+        if whole:
+            stacked, _, outs = prog(stacked, its, roots, jnp.asarray(n, jnp.int32))
+        else:
+            stacked, _, outs = step(stacked, its, roots)
         per_iter = compiled.unstack(outs)  # [iteration][field][run, ...]
         for r, (p, ls) in enumerate(zip(plans, lss)):
             _fold(task, p, ls, [jax.tree_util.tree_map(lambda a: a[r], o) for o in per_iter], points, t_start)
