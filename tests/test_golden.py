@@ -1,10 +1,13 @@
 """Numerics held fixed: every task's losses and gradients at fixed designs equal the
-stored reference (``tests/data/golden.npz``, written by ``tests/make_golden.py`` before
-the code was reorganised).
+stored reference (``tests/data/golden.npz``, written by ``tests/make_golden.py``).
 
-One intended change since: the box clip inside the losses passes the one-sided
-derivative at exactly +-1 (``tasks.space.clip_to_box``) where ``jnp.clip`` gave half of
-it, so gradient entries of coordinates on a bound are exactly twice the stored ones.
+History of the reference: written before the code was reorganised; rewritten when the
+manipulation contacts changed (momentum-conserving object contacts, the finger-finger
+contact against the other finger's surface, wall friction, damping after the update,
+Manipulation_216's curvature range). The locomotion entries then stayed bit-identical
+except for one earlier intended change: the box clip passes the one-sided derivative
+at exactly +-1 (``tasks.space.clip_to_box``), so gradient entries of coordinates on a
+bound are twice what ``jnp.clip`` gave.
 
 With the jax version the reference was made with, they must be bit-identical; with
 another version (other compiled kernels), equal to float round-off over the short
@@ -15,10 +18,9 @@ import jax
 import numpy as np
 import pytest
 
-from golden_cases import CASES, designs
+from golden_cases import CASES
 from make_golden import compute
 
-from codescape import tasks
 
 GOLDEN = np.load(__import__("pathlib").Path(__file__).parent / "data" / "golden.npz")
 SAME_JAX = str(GOLDEN["jax_version"]) == jax.__version__
@@ -29,11 +31,8 @@ SAME_JAX = str(GOLDEN["jax_version"]) == jax.__version__
 def test_numerics_unchanged(name, dtype):
     with jax.enable_x64(dtype == "float64"):
         got = compute(name, dtype)
-    on_bound = np.abs(designs(tasks.make(name, **CASES[name]).dim)) == 1
     for k, v in got.items():
         want = GOLDEN[f"{name}/{dtype}/{k}"]
-        if k == "grad":
-            want = np.where(on_bound, 2 * want, want)  # the one-sided derivative at the bounds
         if SAME_JAX:
             np.testing.assert_array_equal(v, want, err_msg=f"{name}/{dtype}/{k}")
         else:  # pragma: no cover - another jax

@@ -159,9 +159,10 @@ def test_optimisers_analysis_and_rendering_work_unchanged(tmp_path):
     from codescape.render import render
 
     t = tasks.make("manipulation_216", n_envs=2, steps=40, checkpoint_group=0)
-    res = cs.optimize(t, "gc-pfo", budget=200, seed=0, population=100)
+    # the step-by-step loop: both algorithms share the task's one compiled evaluation
+    res = cs.optimize(t, "gc-pfo", budget=200, seed=0, population=100, compiled_loop=False)
     assert np.isfinite(res.best_loss) and len(res.history) == 2
-    res = cs.optimize(t, "cma-es", budget=200, seed=0, population=100)
+    res = cs.optimize(t, "cma-es", budget=200, seed=0, population=100, compiled_loop=False)
     assert np.isfinite(res.best_loss)
     rs = cs.analysis.sample_regions(t, n_regions=2, n_samples=12, population=100)
     assert len(rs.rows) == 2 and rs.eigvals.shape == (2, t.dim)

@@ -20,9 +20,10 @@ Engines:
   (the locomotion tasks; ``docs/physics-locomotion.md``);
 * :mod:`codescape.physics.pbd`: soft ladder fingers and a rigid ellipse with
   position-based contacts (the manipulation tasks; ``docs/physics-manipulation.md``),
-  its static pieces in :mod:`codescape.physics.ladder`.
+  its static pieces in :mod:`codescape.physics.ladder` and its contact helpers in
+  :mod:`codescape.physics.contact`.
 """
 
-from . import ladder, mass_spring, pbd, scan
+from . import contact, ladder, mass_spring, pbd, scan
 
-__all__ = ["mass_spring", "pbd", "ladder", "scan"]
+__all__ = ["mass_spring", "pbd", "ladder", "contact", "scan"]

@@ -86,10 +86,13 @@ class Ladder:
             m[[self.pid(f, 0, 0), self.pid(f, 0, 1)]] = True
         return m
 
-    def distal(self, n_blocks: int) -> np.ndarray:
-        """Particles of each finger's lowest ``n_blocks`` blocks: ``(2, m)``."""
-        rungs = range(max(self.nb + 1 - n_blocks - 1, 1), self.nb + 1)
-        return np.array([[self.pid(f, r, s) for r in rungs for s in (0, 1)] for f in range(2)])
+    def boundary(self) -> np.ndarray:
+        """``(2, 2 (nb + 1))`` each finger's boundary loop, counter-clockwise: its
+        -x side from the mount down to the tip, then its +x side back up (the
+        segment from the last to the first is the mount rung). A segment's
+        outward normal is its direction turned clockwise, ``(t_y, -t_x)``."""
+        return np.array([[self.pid(f, r, 0) for r in range(self.nb + 1)]
+                         + [self.pid(f, r, 1) for r in range(self.nb, -1, -1)] for f in range(2)])
 
 
 def rot(theta):

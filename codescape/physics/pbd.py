@@ -8,11 +8,12 @@ One step (``docs/physics-manipulation.md`` has the full account and every choice
 2. :func:`predict_object`: the ellipse's free motion under gravity, damping and
    the environment's torque;
 3. :func:`project_object_contacts`: finger particles out of the ellipse (its
-   approximate signed distance), correction and friction shared by inverse
-   mass and inertia;
-4. :func:`project_finger_contacts`: the two fingers' distal particles apart;
-5. :func:`project_particle_environment`: particles above the ground (with
-   friction) and inside the walls;
+   approximate signed distance), equal and opposite corrections and friction
+   through inverse mass and inertia, shared by a smooth contact count;
+4. :func:`project_finger_contacts`: each finger's particles out of the other
+   finger's boundary polyline (compliant, C1 onset, friction);
+5. :func:`project_particle_environment`: particles above the ground and
+   inside the walls (with friction);
 6. :func:`project_object_environment`: the ellipse above the ground and inside
    the walls (rigid contact at its support point, with friction);
 7. :func:`project_buckling`: Jacobi passes keep each block triangle's signed
@@ -38,13 +39,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import scan
+from .contact import contact_count, project_finger_contacts
 from .ladder import Ladder, cross2, curvature, ellipse_sdf, rest_lengths, support_point
 
 __all__ = [
     "Config", "Model", "Params", "ObjectState", "State", "init", "step", "simulate", "trajectory", "torque_at",
-    "integrate_fingers", "predict_object", "project_object_contacts", "project_finger_contacts",
+    "integrate_fingers", "predict_object", "project_object_contacts", "project_finger_contacts", "contact_count",
+    "FINGER_CONTACTS",
     "project_particle_environment", "project_object_environment", "project_buckling",
 ]
+
+
+FINGER_CONTACTS = ("surface", "none")
 
 
 @dataclass(frozen=True)
@@ -55,12 +61,22 @@ class Config:
       dt, damping, gravity: integration (gravity 2.0 units/s^2: at 9.81 the
         fingers' curl falls short).
       radius: particle contact radius.
-      friction: Coulomb-like coefficient (tangential correction <= mu x penetration).
+      friction: Coulomb-like coefficient (tangential correction <= mu x penetration),
+        for every contact (object, other finger, ground, walls).
       buckling: minimum block-triangle area as a fraction of its rest area.
       buckling_passes: Jacobi passes of the buckling projection (one is not strict).
       wall: side walls at x = +-wall.
-      distal_blocks: blocks per finger tested for finger-finger contact.
       object_mass: ellipse mass (inertia M (a^2 + b^2) / 4).
+      finger_contact: ``"surface"`` (each particle against the other finger's
+        boundary polyline) or ``"none"``.
+      contact_compliance: XPBD compliance ``alpha`` of the finger-finger contact
+        (``alpha / dt^2`` joins the denominator).
+      contact_onset: depth over which a finger-finger correction ramps in (C1:
+        the correction is ``pen^2 / (2 onset)`` below it, ``pen - onset / 2`` beyond).
+      contact_window: half-width of the smooth hand-over between neighbouring
+        boundary segments at their shared vertex (length units).
+      contact_depth: deepest penetration a boundary segment still claims (below
+        half the narrowest block, so a particle never answers to the far side).
     """
 
     dt: float = 0.004
@@ -71,8 +87,21 @@ class Config:
     buckling: float = 0.2
     buckling_passes: int = 2
     wall: float = 6.5
-    distal_blocks: int = 4
     object_mass: float = 20.0
+    finger_contact: str = "surface"
+    contact_compliance: float = 1e-6
+    contact_onset: float = 0.03
+    contact_window: float = 0.05
+    contact_depth: float = 0.3
+
+    def __post_init__(self):
+        if self.finger_contact not in FINGER_CONTACTS:
+            raise ValueError(f"finger_contact must be one of {FINGER_CONTACTS}, got {self.finger_contact!r}")
+        for k in ("contact_compliance", "contact_onset", "contact_window"):
+            if getattr(self, k) < 0:
+                raise ValueError(f"{k} must be >= 0, got {getattr(self, k)}")
+        if not 0 < self.contact_depth < 0.45:
+            raise ValueError(f"contact_depth must be in (0, 0.45) (half the narrowest block), got {self.contact_depth}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -85,6 +114,8 @@ class Model:
       upper: blocks ``0 .. upper - 1`` (from the mount) form a finger's upper half.
       torque_start: first step with an external torque on the object.
       torque_every: steps per piecewise-constant torque segment.
+      contact_from: first rung (from the mount) whose particles can reach the
+        other finger (the task derives it from its design box).
     """
 
     ladder: Ladder
@@ -92,6 +123,7 @@ class Model:
     upper: int
     torque_start: int
     torque_every: int
+    contact_from: int = 1
 
 
 @jax.tree_util.register_dataclass
@@ -181,7 +213,7 @@ def integrate_fingers(model: Model, cfg: Config, params: Params, state: State, t
     node_f = jax.ops.segment_sum(jnp.concatenate([-force, force]), np.concatenate([a_idx, b_idx]),
                                  num_segments=ladder.n_particles)
     g = jnp.asarray([0.0, cfg.gravity], x.dtype)[None, :, None]
-    v_new = (cfg.damping * v + dt * (g + node_f)) * free
+    v_new = cfg.damping * (v + dt * (g + node_f)) * free  # update, then damp
     return x + dt * v_new
 
 
@@ -189,66 +221,55 @@ def predict_object(model: Model, cfg: Config, params: Params, obj: ObjectState, 
     """The ellipse's predicted centre ``(2, N)`` and angle ``(N,)``."""
     dt = cfg.dt
     tau = torque_at(params.torque, t, model.torque_start, model.torque_every)
-    v = cfg.damping * obj.v + dt * jnp.asarray([0.0, cfg.gravity], obj.c.dtype)[:, None]
-    omega = cfg.damping * obj.omega + dt * tau / _inertia(cfg, params)
+    v = cfg.damping * (obj.v + dt * jnp.asarray([0.0, cfg.gravity], obj.c.dtype)[:, None])
+    omega = cfg.damping * (obj.omega + dt * tau / _inertia(cfg, params))
     return obj.c + dt * v, obj.theta + dt * omega
 
 
 def project_object_contacts(model: Model, cfg: Config, params: Params, state: State, p, c, th):
-    """Finger particles out of the ellipse, Jacobi; the object's share averaged over contacts.
+    """Finger particles out of the ellipse: equal and opposite corrections (Jacobi).
 
-    Returns the corrected ``(p, c, th)``.
+    Contact ``i`` with penetration ``pen_i`` and normal ``n_i`` gets
+    ``lambda_i = pen_i / (1 + s w_i)``, ``w_i = 1/M + (r_i x n_i)^2 / I`` with the
+    lever ``r_i`` from the centre to the particle and ``s`` the smooth contact
+    count (:func:`contact_count`, mass splitting); the particle moves by
+    ``lambda_i n_i``, the object by ``-lambda_i n_i / M`` and turns by
+    ``-lambda_i (r_i x n_i) / I``. Friction likewise along the relative
+    tangential motion, capped at ``friction x pen_i``. Returns ``(p, c, th)``.
     """
     x, o, r, M = state.x, state.obj, cfg.radius, cfg.object_mass
     inertia = _inertia(cfg, params)
     fixed = _fixed(model.ladder)
     dist, n = ellipse_sdf(p, c, th, params.a, params.b)  # (P, N), (P, 2, N)
     pen = jnp.maximum(r - dist, 0.0) * (1 - fixed[:, 0, 0].astype(p.dtype))[:, None]
-    active = pen > 0
-    cp = p - dist[:, None, :] * n  # contact point on the surface
-    rx, ry = cp[:, 0] - c[0], cp[:, 1] - c[1]
+    s = contact_count(pen)
+    rx, ry = p[:, 0] - c[0], p[:, 1] - c[1]  # the lever to the particle: both impulses act there
     rn = cross2(rx, ry, n[:, 0], n[:, 1])
-    w_obj = 1.0 / M + rn**2 / inertia
-    lam = pen / (1.0 + w_obj)
-    # friction: tangential motion of the particle relative to the surface point
+    lam = pen / (1.0 + s * (1.0 / M + rn**2 / inertia))
+    # friction: tangential motion of the particle relative to the object's point under it
     rel = (p - x) - ((c - o.c)[None] + (th - o.theta)[None, None] * jnp.stack([-ry, rx], axis=1))
     reln = jnp.sum(rel * n, axis=1)
     tang = rel - reln[:, None] * n
     tnorm = jnp.sqrt(jnp.sum(tang**2, axis=1) + 1e-12)
     tdir = tang / tnorm[:, None]
     rt = cross2(rx, ry, tdir[:, 0], tdir[:, 1])
-    w_obj_t = 1.0 / M + rt**2 / inertia
-    lam_t = jnp.where(active, jnp.minimum(tnorm, cfg.friction * pen) / (1.0 + w_obj_t), 0.0)
-    p = p + lam[:, None] * n - lam_t[:, None] * tdir
-    count = jnp.maximum(jnp.sum(active, axis=0), 1).astype(p.dtype)
-    dc = (-jnp.sum(lam[:, None] * n, axis=0) + jnp.sum(lam_t[:, None] * tdir, axis=0)) / M / count
-    dth = (-jnp.sum(lam * rn, axis=0) + jnp.sum(lam_t * rt, axis=0)) / inertia / count
-    return p, c + dc, th + dth
-
-
-def project_finger_contacts(model: Model, cfg: Config, p):
-    """Particle pairs of the two fingers' distal blocks pushed apart to ``2 radius``."""
-    ladder, r = model.ladder, cfg.radius
-    dist_idx = ladder.distal(cfg.distal_blocks)
-    i_idx = np.repeat(dist_idx[0], dist_idx.shape[1])
-    j_idx = np.tile(dist_idx[1], dist_idx.shape[1])
-    dd = p[i_idx] - p[j_idx]
-    dl = jnp.sqrt(jnp.sum(dd**2, axis=1) + 1e-12)
-    ppen = jnp.maximum(2 * r - dl, 0.0)
-    corr = (0.5 * ppen / dl)[:, None, :] * dd
-    return p + jax.ops.segment_sum(jnp.concatenate([corr, -corr]), np.concatenate([i_idx, j_idx]),
-                                   num_segments=ladder.n_particles)
+    lam_t = jnp.minimum(tnorm, cfg.friction * pen) / (1.0 + s * (1.0 / M + rt**2 / inertia))
+    impulse = lam[:, None] * n - lam_t[:, None] * tdir  # (P, 2, N), on the particles
+    dc = -jnp.sum(impulse, axis=0) / M
+    dth = -jnp.sum(lam * rn - lam_t * rt, axis=0) / inertia
+    return p + impulse, c + dc, th + dth
 
 
 def project_particle_environment(model: Model, cfg: Config, state: State, p):
-    """Particles above the ground (friction capped at ``mu`` x depth) and inside the walls;
-    the mount rungs back to where they are fixed."""
-    x, r = state.x, cfg.radius
+    """Particles above the ground and inside the walls, each with friction along
+    the surface capped at ``mu`` x depth; the mount rungs back to where they are fixed."""
+    x, r, mu = state.x, cfg.radius, cfg.friction
     below = jnp.maximum(r - p[:, 1], 0.0)
-    dxg = p[:, 0] - x[:, 0]
-    fr = jnp.where(below > 0, jnp.clip(dxg, -cfg.friction * below, cfg.friction * below), 0.0)
-    px = jnp.clip(p[:, 0] - fr, -cfg.wall + r, cfg.wall - r)
-    py = p[:, 1] + below
+    beyond = jnp.maximum(jnp.abs(p[:, 0]) - (cfg.wall - r), 0.0)
+    fr_x = jnp.clip(p[:, 0] - x[:, 0], -mu * below, mu * below)  # ground friction: the x motion
+    fr_y = jnp.clip(p[:, 1] - x[:, 1], -mu * beyond, mu * beyond)  # wall friction: the y motion
+    px = jnp.clip(p[:, 0] - fr_x, -cfg.wall + r, cfg.wall - r)
+    py = p[:, 1] + below - fr_y
     p = jnp.stack([px, py], axis=1)
     return jnp.where(_fixed(model.ladder), x, p)
 
@@ -305,7 +326,7 @@ def step(model: Model, cfg: Config, params: Params, state: State, t) -> State:
     p = integrate_fingers(model, cfg, params, state, t)
     c, th = predict_object(model, cfg, params, state.obj, t)
     p, c, th = project_object_contacts(model, cfg, params, state, p, c, th)
-    p = project_finger_contacts(model, cfg, p)
+    p = project_finger_contacts(model, cfg, state, p)
     p = project_particle_environment(model, cfg, state, p)
     c, th = project_object_environment(cfg, params, state.obj, c, th)
     p = project_buckling(model, cfg, params, p)

@@ -56,8 +56,8 @@ from .space import DesignSpace, clip_to_box
 __all__ = ["ManipulationConfig", "ManipulationTask", "ManipulationRollout"]
 
 SPECS = {
-    "manipulation_216": dict(nb=14, keyframes=4, mount_height=False, target=math.pi / 2),
-    "manipulation_320": dict(nb=21, keyframes=5, mount_height=True, target=math.pi),
+    "manipulation_216": dict(nb=14, keyframes=4, mount_height=False, target=math.pi / 2, kappa_max=0.45),
+    "manipulation_320": dict(nb=21, keyframes=5, mount_height=True, target=math.pi, kappa_max=0.4),
 }
 
 #: The paper's population and region samples (sections "Benchmarks", "Sampling Gradients Across Regions").
@@ -86,11 +86,14 @@ class ManipulationConfig:
       torque_every: steps per piecewise-constant torque segment.
       clearance: tip clearance above the ground (Manipulation_216; a design
         parameter of Manipulation_320).
-      kappa_max: the curvature range is ``[-kappa_max, kappa_max]``.
+      kappa_max: the curvature range is ``[-kappa_max, kappa_max]``; None: the
+        task's (0.45 for Manipulation_216, 0.4 for Manipulation_320, so that a
+        finger of the shortest blocks can curl 90 degrees either way).
       diverged_loss: the finite loss of a failed design.
       physics: the engine's :class:`~codescape.physics.pbd.Config` (``dt``,
         ``damping``, ``gravity``, ``radius``, ``friction``, ``buckling``,
-        ``buckling_passes``, ``wall``, ``distal_blocks``, ``object_mass``).
+        ``buckling_passes``, ``wall``, ``object_mass``, ``finger_contact`` and
+        the contact settings).
     """
 
     steps: int = 2400
@@ -99,7 +102,7 @@ class ManipulationConfig:
     torque_scale: float = 4.0
     torque_every: int = 100
     clearance: float = 0.5
-    kappa_max: float = 0.4
+    kappa_max: float | None = None
     checkpoint_every: int = 2
     checkpoint_group: int = 0
     vg_sub_batch: int = 25
@@ -161,6 +164,7 @@ class ManipulationTask(Task):
         self.K = spec["keyframes"]
         self.mount_height = spec["mount_height"]
         self.theta_target = spec["target"]
+        self.kappa_max = float(spec["kappa_max"] if cfg.kappa_max is None else cfg.kappa_max)
         self.worst_loss = float(cfg.diverged_loss)
         self.batch_multiple = int(cfg.batch_multiple)
         self.vg_sub_batch = int(cfg.vg_sub_batch)
@@ -171,6 +175,7 @@ class ManipulationTask(Task):
             upper=self.ladder.nb // 2,
             torque_start=cfg.steps // 2,
             torque_every=cfg.torque_every,
+            contact_from=self.contact_from(),
         )
         self._envs()
 
@@ -190,7 +195,7 @@ class ManipulationTask(Task):
                 hi.append(2.0)
                 names.append(f"f{f}.clearance")
         n_morph = len(lo)
-        km = self.config.kappa_max
+        km = self.kappa_max
         for f in range(2):
             for h, hname in enumerate(("upper", "lower")):
                 for k in range(self.K):
@@ -199,6 +204,25 @@ class ManipulationTask(Task):
                     names.append(f"f{f}.kappa.{hname}[{k}]")
         morph = np.arange(len(lo)) < n_morph
         return DesignSpace(lo, hi, morph, names)
+
+    def contact_from(self, stretch: float = 1.5) -> int:
+        """The first rung that can touch the other finger, from the box: rung
+        ``r`` lies within ``stretch x`` its largest arc length of its mount, and
+        the mounts are at least ``2 d_min`` apart; a rung is reachable if its
+        reach plus the other finger's whole reach, both half-widths and two
+        radii cover that distance."""
+        lo, hi = self.space.lower, self.space.upper
+        parts_hi = self.split(jnp.asarray(hi)[:, None])
+        parts_lo = self.split(jnp.asarray(lo)[:, None])
+        l0_max = float(np.max(np.asarray(parts_hi["l0"])))
+        w_max = float(np.max(np.asarray(parts_hi["w"])))
+        d_min = float(np.min(np.asarray(parts_lo["d"])))
+        nb, r = self.ladder.nb, self.config.physics.radius
+        other = stretch * nb * l0_max + w_max / 2
+        for rung in range(1, nb + 1):
+            if stretch * rung * l0_max + w_max / 2 + other + 2 * r >= 2 * d_min:
+                return rung
+        return nb
 
     def _envs(self):
         cfg = self.config

@@ -1,0 +1,161 @@
+"""Contact helpers of the PBD engine (:mod:`codescape.physics.pbd`): the smooth
+contact count (mass splitting whose onset is continuous) and the finger-finger
+contact, each particle against the other finger's boundary polyline.
+
+``docs/physics-manipulation.md`` gives the account and the measured behaviour.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["contact_count", "nearest_vertices", "project_finger_contacts"]
+
+
+def contact_count(pen):
+    """The smooth number of simultaneous contacts of a body, ``(N,)`` from ``pen`` ``(C, N)``:
+    each counts ``pen_i / max_j pen_j`` (at least 1). A contact that starts adds 0,
+    so the share of the others does not jump."""
+    return jnp.maximum(jnp.sum(pen, axis=0) / (jnp.max(pen, axis=0) + 1e-12), 1.0)
+
+
+def _smoothstep(z):
+    z = jnp.clip(z, 0.0, 1.0)
+    return z * z * (3.0 - 2.0 * z)
+
+
+def _onset(pen, eps):
+    """C1 ramp of a penetration: ``pen^2 / (2 eps)`` below ``eps``, ``pen - eps / 2`` beyond."""
+    if eps <= 0:
+        return jnp.maximum(pen, 0.0)
+    pen = jnp.maximum(pen, 0.0)
+    return jnp.where(pen < eps, pen * pen / (2 * eps), pen - eps / 2)
+
+
+def _take(arr, idx):
+    """``arr`` ``(L, 2, N)`` at per-sample rows ``idx`` ``(..., N)`` -> ``(..., 2, N)``."""
+    lead = idx.shape[:-1]
+    flat = idx.reshape(-1, idx.shape[-1])
+    out = jax.vmap(lambda a, i: a[i], in_axes=(2, 1), out_axes=2)(arr, flat)  # (M, 2, N)
+    return out.reshape(lead + out.shape[1:])
+
+
+def nearest_vertices(pa, pb):
+    """``(A, N)`` index of each particle ``pa`` ``(A, 2, N)`` nearest vertex of ``pb``
+    ``(L, 2, N)`` (a running minimum; no gradient flows through the choice)."""
+    pa, pb = jax.lax.stop_gradient(pa), jax.lax.stop_gradient(pb)
+    best = jnp.full((pa.shape[0], pa.shape[-1]), jnp.inf, pa.dtype)
+    arg = jnp.zeros(best.shape, jnp.int32)
+    for j in range(pb.shape[0]):  # unrolled: 15x faster on XLA:CPU than argmin over a dense (A, L, N)
+        d = (pa[:, 0] - pb[j, 0]) ** 2 + (pa[:, 1] - pb[j, 1]) ** 2
+        closer = d < best
+        best, arg = jnp.where(closer, d, best), jnp.where(closer, j, arg)
+    # a reduction is not fused into its consumers: without it XLA:CPU recomputed
+    # the running minimum inside every gather that uses the index (4x slower)
+    return jnp.max(jnp.stack([arg, jnp.zeros_like(arg)]), axis=0)
+
+
+def _against_surface(cfg, pa, xa, wa, qb, xb, wb_loop, near):
+    """Particles ``pa`` ``(A, 2, N)`` of one finger (old positions ``xa``, inverse
+    masses ``wa`` ``(A, 1)``) against the other's boundary loop: positions ``qb``,
+    ``xb`` ``(L, 2, N)`` in loop order, inverse masses ``wb_loop`` ``(L,)``.
+
+    ``near`` ``(A, N)``: each particle's nearest loop vertex; the two segments
+    that meet there are its candidates. Returns the corrections of ``pa``
+    ``(A, 2, N)``, those of the loop vertices ``near - 1``, ``near``, ``near + 1``
+    ``(3, A, 2, N)`` and those vertices ``(3, A, N)``.
+    """
+    L = qb.shape[0]
+    r, dt = cfg.radius, cfg.dt
+    alpha = cfg.contact_compliance / dt**2
+    idx = jnp.stack([(near - 1) % L, near, (near + 1) % L])  # (3, A, N)
+    V, VX = _take(qb, idx), _take(xb, idx)  # (3, A, 2, N)
+    VW = jnp.asarray(wb_loop, pa.dtype)[idx]  # (3, A, N)
+    hw = cfg.contact_window
+    terms = []
+    for k in (0, 1):  # segment (near - 1, near), then (near, near + 1)
+        a, b = V[k], V[k + 1]
+        t = b - a
+        length = jnp.sqrt(jnp.sum(t**2, axis=1) + 1e-12)
+        that = t / length[:, None]
+        nout = jnp.stack([that[:, 1], -that[:, 0]], axis=1)
+        rel = pa - a
+        along = jnp.sum(rel * that, axis=1)  # distance along the segment from a
+        sd = jnp.sum(rel * nout, axis=1)
+        window = (_smoothstep((along + hw) / (2 * hw)) * _smoothstep((length - along + hw) / (2 * hw))
+                  if hw > 0 else ((along >= 0) & (along <= length)).astype(pa.dtype))
+        depth = _onset(r - sd, cfg.contact_onset) * window * (sd > -cfg.contact_depth)
+        terms.append((depth, jnp.clip(along / length, 0.0, 1.0), that, nout, k))
+    s = contact_count(jnp.stack([tm[0] for tm in terms]))  # (A, N): the particle's two candidates
+    dp = jnp.zeros_like(pa)
+    dv = [0.0, 0.0, 0.0]
+    for depth, u, that, nout, k in terms:
+        w_a, w_b = VW[k], VW[k + 1]
+        denom = jnp.maximum(wa * s + (1 - u) ** 2 * w_a + u**2 * w_b + alpha, 1e-12)
+        lam = depth / denom
+        # friction: the particle's motion relative to the surface point under it, along the segment
+        moved = (pa - xa) - ((1 - u)[:, None] * (V[k] - VX[k]) + u[:, None] * (V[k + 1] - VX[k + 1]))
+        cap = cfg.friction * depth
+        lam_t = jnp.clip(jnp.sum(moved * that, axis=1), -cap, cap) / denom
+        imp = lam[:, None] * nout - lam_t[:, None] * that  # on the particle (unit masses)
+        dp = dp + wa[:, None] * imp
+        dv[k] = dv[k] - (w_a * (1 - u))[:, None] * imp
+        dv[k + 1] = dv[k + 1] - (w_b * u)[:, None] * imp
+    return dp, jnp.stack(dv), idx
+
+
+def project_finger_contacts(model, cfg, state, p):
+    """Each finger's particles against the other finger's boundary polyline (Jacobi).
+
+    A particle's candidates are the two boundary segments at its nearest
+    vertex of the other finger's loop (:meth:`~codescape.physics.ladder.Ladder.boundary`).
+    Per candidate: signed distance along the segment's outward normal (it
+    never flips: the loop's orientation is kept by the buckling constraint),
+    a smooth window that hands over between neighbouring segments, a C1
+    onset, XPBD compliance, mass splitting on the particle's side, friction
+    capped at ``friction x depth``; the correction is equal and opposite,
+    shared by the segment's two ends in proportion ``1 - u``, ``u``. Only
+    particles of rungs ``model.contact_from`` on are tested (the rest cannot
+    reach the other finger). The pass is skipped when no sample of the
+    (device's) batch has its fingers within ``radius + contact_window`` of a
+    vertical line between them (then every correction is exactly zero).
+    Returns the corrected ``p``.
+    """
+    if cfg.finger_contact == "none":
+        return p
+    lad = model.ladder
+    half = lad.n_particles // 2
+    gap = jnp.min(p[half:, 0], axis=0) - jnp.max(p[:half, 0], axis=0)  # (N,)
+    near_any = jnp.any(gap < cfg.radius + cfg.contact_window + 1e-3)
+    # rematerialised inside the branch: its residuals are then its inputs, so a skipped
+    # pass costs the backward nothing (without it, zero-filled residuals cost 50% of a step)
+    active = jax.checkpoint(lambda x, p: p + _finger_corrections(model, cfg, x, p))
+    return jax.lax.cond(near_any, active, lambda x, p: p, state.x, p)
+
+
+def _finger_corrections(model, cfg, x_old, p):
+    lad = model.ladder
+    loops = lad.boundary()  # (2, L)
+    w = (~lad.fixed()).astype(np.float64)
+    first = 2 * model.contact_from  # testers: rungs contact_from .. nb of a finger, a contiguous block
+    per = 2 * (lad.nb + 1)
+    own, others, ids = [], [], []
+    for f in (0, 1):
+        o = 1 - f
+        sl = slice(f * per + first, (f + 1) * per)
+        pa, xa = p[sl], x_old[sl]
+        wa = jnp.asarray(w[sl], p.dtype)[:, None]
+        qb, xb = p[loops[o]], x_old[loops[o]]
+        near = nearest_vertices(pa, qb)
+        dpa, dv, idx = _against_surface(cfg, pa, xa, wa, qb, xb, w[loops[o]], near)
+        own.append(jnp.concatenate([jnp.zeros((first,) + p.shape[1:], p.dtype), dpa]))
+        others.append(dv.reshape((-1,) + dv.shape[2:]))
+        ids.append(jnp.asarray(loops[o])[idx].reshape(-1, idx.shape[-1]))
+    delta = jnp.concatenate(own)  # the testers' own corrections, in particle order
+    dv, pid = jnp.concatenate(others), jnp.concatenate(ids)  # (M, 2, N), (M, N)
+    # the other finger's shares: one per-sample scatter-add
+    react = jax.vmap(lambda u, i: jnp.zeros((lad.n_particles, 2), u.dtype).at[i].add(u), in_axes=(2, 1),
+                     out_axes=2)(dv, pid)
+    return delta + react
