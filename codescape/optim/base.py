@@ -27,7 +27,7 @@ import jax.numpy as jnp
 
 from ..config import coerce
 
-__all__ = ["Algorithm", "register", "make", "names", "hyperparameters", "jitted", "sanitize"]
+__all__ = ["Algorithm", "register", "make", "names", "hyperparameters", "jitted", "sanitize", "sanitized"]
 
 BOUNDS = ("clip", "evaluate-clipped")
 
@@ -111,6 +111,12 @@ def sanitize(losses, grads=None):
         ok = finite[:, None] & jnp.isfinite(grads)
         grads = jnp.where(ok, grads, 0.0)
     return losses, grads
+
+
+def sanitized(out, uses_grad: bool):
+    """``(losses, grads)`` sanitised (:func:`sanitize`) from an evaluation's output:
+    ``(losses, grads)`` for gradient methods, ``losses`` otherwise (grads None)."""
+    return sanitize(*out) if uses_grad else sanitize(out, None)
 
 
 _JIT: dict[tuple, Any] = {}

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .base import sanitize
+from .base import sanitized
 
 __all__ = ["chunk_program", "many_program", "many_step", "Carry", "iteration_outputs"]
 
@@ -71,10 +71,7 @@ def chunk_program(task, algo, plan, chunk: int, K: int, keep_all: bool):
     def iterate(state, c, root2):
         X, state = a.ask(jax.random.fold_in(root2, c["it"]), state)
         Xe = jnp.clip(X, -1.0, 1.0)
-        if a.uses_grad:
-            L, G = sanitize(*evaluate(Xe))
-        else:
-            L, G = sanitize(evaluate(Xe), None)
+        L, G = sanitized(evaluate(Xe), a.uses_grad)
         state = a.tell(state, X, L, G)
         best = jnp.min(L)
         better = best < c["restart_best"]
@@ -140,11 +137,8 @@ def many_program(task, algo, plan, chunk: int, K: int, runs: int):
         X, states = jax.vmap(a.ask)(keys, states)  # (runs, P, n)
         Xe = jnp.clip(X, -1.0, 1.0)
         flat = Xe.reshape(-1, Xe.shape[-1])
-        if a.uses_grad:
-            L, G = sanitize(*evaluate(flat))
-            G = G.reshape(X.shape)
-        else:
-            L, G = sanitize(evaluate(flat), None)
+        L, G = sanitized(evaluate(flat), a.uses_grad)
+        G = None if G is None else G.reshape(X.shape)
         L = L.reshape(X.shape[:2])
         states = jax.vmap(a.tell)(states, X, L, G)
         outs = jax.vmap(lambda x, l, s: iteration_outputs(x, l, K, False, a.diagnostics(s)))(Xe, L, states)
@@ -199,11 +193,8 @@ def many_step(task, algo, plan, K: int, runs: int):
     def step(states, its, roots):
         X, Xe, states = ask(states, its, roots)
         flat = Xe.reshape(-1, Xe.shape[-1])
-        if a.uses_grad:
-            L, G = sanitize(*task.batch_value_and_grad(flat))
-            G = G.reshape(X.shape)
-        else:
-            L, G = sanitize(task.batch_loss(flat), None)
+        L, G = sanitized((task.batch_value_and_grad if a.uses_grad else task.batch_loss)(flat), a.uses_grad)
+        G = None if G is None else G.reshape(X.shape)
         states, outs = tell(states, X, Xe, L.reshape(X.shape[:2]), G)
         outs["valid"] = outs["valid"][:, 0]
         return states, its + 1, outs

@@ -40,7 +40,7 @@ from ..runs import RunDir
 from ..tasks.base import Task
 from . import compiled
 from .archive import Archive, confirmation_points
-from .base import Algorithm, jitted, make, sanitize
+from .base import Algorithm, jitted, make, sanitized
 from .diagnostics import REGION_COLUMNS, SUMMARY_COLUMNS, summarise
 from .result import Progress, Result
 
@@ -156,11 +156,7 @@ def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_
 
 
 def _evaluate(task: Task, X, uses_grad: bool):
-    if uses_grad:
-        L, G = task.batch_value_and_grad(X)
-    else:
-        L, G = task.batch_loss(X), None
-    return sanitize(L, G)
+    return sanitized((task.batch_value_and_grad if uses_grad else task.batch_loss)(X), uses_grad)
 
 
 def _should_restart(plan: RunPlan, ls: LoopState) -> bool:
