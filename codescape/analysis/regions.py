@@ -33,7 +33,8 @@ import numpy as np
 from .. import io as cio
 from ..config import to_dict
 from ..runs import RunDir
-from .structure import contributions, effective_dimensionality, explained_variance, gradient_covariance, spectrum
+from .structure import (READINGS, components_for, contributions, effective_dimensionality, explained_variance,
+                        gradient_covariance, gradient_tail, reweighted, spectrum)
 
 __all__ = ["RegionSet", "sample_regions", "sample_region", "region_points", "region_key", "slice_2d", "default_samples",
            "ROW_COLUMNS"]
@@ -41,12 +42,15 @@ __all__ = ["RegionSet", "sample_regions", "sample_region", "region_points", "reg
 ROW_COLUMNS = [
     "region", "quality", "best_loss", "found_best_loss", "mean_loss", "effective_dimensionality",
     "morphology_contribution", "control_contribution", "n_samples", "n_failed", "pfo_loss",
+    # the gradient-norm tail, and the structure under each reading of the gradients (structure.READINGS)
+    "grad_norm_tail", "top_trace_share",
+    *[f"{k}_{r}" for r in READINGS for k in ("ed", "k90", "morphology")],
 ]
 
 
 def _row(z) -> dict:
-    """The table row of one region's results (``ROW_COLUMNS``)."""
-    return {k: int(z[k]) if k == "region" else float(z[k]) for k in ROW_COLUMNS}
+    """The table row of one region's results (``ROW_COLUMNS``; NaN for a column an older run lacks)."""
+    return {k: int(z[k]) if k == "region" else float(z[k]) if k in z else float("nan") for k in ROW_COLUMNS}
 
 
 def default_samples(task) -> int:
@@ -123,6 +127,16 @@ def sample_region(task, mean, n_samples: int, sigma: float, key) -> dict:
     else:
         lam, V = spectrum(gradient_covariance(Gv))
         mc = contributions(Gv, task.space)
+    readings = {}
+    for r in READINGS:
+        if Gv.shape[0] == 0:
+            readings.update({f"ed_{r}": 0.0, f"k90_{r}": 0, f"morphology_{r}": float("nan")})
+            continue
+        Gr = reweighted(Gv, r)
+        lam_r = lam if r == "raw" else spectrum(gradient_covariance(Gr))[0]
+        readings.update({f"ed_{r}": effective_dimensionality(lam_r), f"k90_{r}": components_for(lam_r),
+                         f"morphology_{r}": contributions(Gr, task.space)[0]})
+    tail, share = gradient_tail(Gv) if Gv.shape[0] else (float("nan"), float("nan"))
     Lv = L[~bad]
     found = float(Lv.min()) if Lv.size else float("inf")
     # the quality is confirmed: the best sample re-evaluated alone in float64
@@ -137,6 +151,9 @@ def sample_region(task, mean, n_samples: int, sigma: float, key) -> dict:
         "control_contribution": mc[1],
         "n_samples": int(n_samples),
         "n_failed": int(bad.sum()),
+        "grad_norm_tail": tail,
+        "top_trace_share": share,
+        **readings,
         "eigvals": lam,
         "eigvecs": V,
         "explained": explained_variance(lam),

@@ -15,7 +15,14 @@ __all__ = [
     "explained_variance",
     "effective_dimensionality",
     "contributions",
+    "components_for",
+    "reweighted",
+    "gradient_tail",
+    "READINGS",
 ]
+
+#: how a region's gradients are read before C is formed (``reweighted``)
+READINGS = ("raw", "unit", "clipped")
 
 
 def gradient_covariance(grads) -> np.ndarray:
@@ -93,3 +100,43 @@ def contributions(grads, space) -> tuple[float, float]:
     if total <= 0:
         return float("nan"), float("nan")
     return float(rms_m / total), float(rms_c / total)
+
+
+def components_for(eigvals, fraction: float = 0.9) -> int:
+    """Eigenvectors needed to explain ``fraction`` of the gradient variance (0 if C = 0)."""
+    ev = explained_variance(eigvals)
+    if ev[-1] <= 0:
+        return 0
+    return int(np.searchsorted(ev, fraction - 1e-12) + 1)
+
+
+def reweighted(grads, reading: str = "raw") -> np.ndarray:
+    """The gradients as one reading of the region sees them.
+
+    ``"raw"``: as evaluated (the paper). ``"unit"``: each divided by its norm
+    (zero gradients stay zero), so every sample weighs the same in C.
+    ``"clipped"``: norms above the region's median norm scaled down to it, so
+    the tail cannot dominate C while typical gradients keep their size.
+    """
+    G = np.asarray(grads, dtype=np.float64)
+    if reading not in READINGS:
+        raise ValueError(f"reading must be one of {READINGS}, got {reading!r}")
+    if reading == "raw":
+        return G
+    norm = np.linalg.norm(G, axis=1, keepdims=True)
+    safe = np.where(norm > 0, norm, 1.0)
+    if reading == "unit":
+        return G / safe
+    cap = np.median(norm[norm > 0]) if np.any(norm > 0) else 0.0
+    return G * np.minimum(1.0, cap / safe)
+
+
+def gradient_tail(grads) -> tuple[float, float]:
+    """``(max / median gradient norm, share of tr C carried by the largest gradient)``."""
+    G = np.asarray(grads, dtype=np.float64)
+    sq = np.sum(G * G, axis=1)
+    if G.shape[0] == 0 or sq.sum() <= 0:
+        return float("nan"), float("nan")
+    norm = np.sqrt(sq)
+    med = np.median(norm)
+    return (float(norm.max() / med) if med > 0 else float("inf")), float(sq.max() / sq.sum())

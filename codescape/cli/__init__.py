@@ -23,6 +23,7 @@ SUBCOMMANDS = {
     "optimize": ("optimize", "search a task with an optimiser within a budget of evaluations"),
     "analyze": ("analyze", "sample regions along a PFO trajectory and characterise their gradients"),
     "plot": ("plot", "write every analysis figure (PNG and PDF) for analysis directories"),
+    "reproduce": ("reproduce", "run the paper's study (smoke, laptop or paper scale) and write its report"),
 }
 
 

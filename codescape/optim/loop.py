@@ -298,6 +298,7 @@ def optimize(
     confirm: bool = True,
     archive_size: int = 16,
     compiled_loop: bool | None = None,
+    confirm_points: int = 12,
     **hparams,
 ) -> Result:
     """Minimise ``task`` with algorithm ``algo`` within ``budget`` evaluations.
@@ -326,6 +327,8 @@ def optimize(
         at the end (:mod:`codescape.optim.archive`). ``False`` reports the
         best as found.
       archive_size: ``K``, the designs kept for confirmation.
+      confirm_points: log-spaced confirmation points (at least 10 and the end;
+        more give a finer confirmed best-loss-vs-evaluations curve).
       compiled_loop: run the iterations between two checkpoints as one jitted
         program (:mod:`codescape.optim.compiled`); ``False`` runs ask,
         evaluation and tell as separate calls (the reference; same results).
@@ -338,6 +341,8 @@ def optimize(
     if compiled_loop is None:
         compiled_loop = devices.whole_programs_ok()
     record = {**plan.record(), "confirm": bool(confirm), "archive_size": int(archive_size)}
+    if confirm_points != 12:  # recorded only when changed, so older run directories still resume
+        record["confirm_points"] = int(confirm_points)
     run = RunDir(out) if out is not None else None
 
     ls = LoopState(best_x=np.full(task.dim, np.nan), archive=Archive(archive_size, task.dim) if confirm else None)
@@ -346,7 +351,7 @@ def optimize(
         if resume and run.check_record(record) and run.has_checkpoint():
             ls, algo_obj, state = _resume(run, plan, archive_size)
         run.write_record(record)
-    points = confirmation_points(plan.population, plan.budget)
+    points = confirmation_points(plan.population, plan.budget, n=int(confirm_points))
 
     ask, tell = jitted(algo_obj, "ask"), jitted(algo_obj, "tell")
     bar = Progress(plan.total_iterations * plan.population, progress)

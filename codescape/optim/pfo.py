@@ -32,6 +32,10 @@ Choices the paper leaves open, each an option (defaults = the literal reading):
   ``init_spread = sigma``), kept in the box.
 * ``bounds``: ``"clip"`` (default) clips particles to the box after each move;
   ``"evaluate-clipped"`` keeps them where they land and evaluates them clipped.
+* ``grad_norm``: ``"raw"`` (default: C from the gradients as evaluated) or
+  ``"unit"`` (each gradient divided by its norm before C is formed, so one
+  exploding gradient of a chaotic rollout cannot set C alone; zero gradients
+  stay zero). Not in the paper; the study measures both.
 * ``eps`` (default 1e-8) in Lambda~.
 * ``zero_grad``: a region whose gradients are all zero (every particle
   diverged, or a flat landscape) has ``C = 0`` and ``beta = 0``, so under the
@@ -78,6 +82,7 @@ __all__ = [
 COV_FROM = ("resampled", "evaluated")
 LOSS_SCALING = ("raw", "standardize")
 ZERO_GRAD = ("keep", "isotropic")
+GRAD_NORM = ("raw", "unit")
 
 #: per-region diagnostics recorded at every ``tell`` (:meth:`GCPFO.diagnostics`)
 DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen")
@@ -170,7 +175,7 @@ class GCPFO(Algorithm):
       eps: the epsilon of Eq. (5).
       init_spread: spread of the particles around their region mean at start
         (None: ``sigma``).
-      cov_from, loss_scaling, zero_grad: see the module docstring.
+      cov_from, loss_scaling, zero_grad, grad_norm: see the module docstring.
     """
 
     name: ClassVar[str] = "gc-pfo"
@@ -185,6 +190,7 @@ class GCPFO(Algorithm):
     cov_from: str = "resampled"
     loss_scaling: str = "raw"
     zero_grad: str = "keep"
+    grad_norm: str = "raw"
 
     @property
     def init_spread_value(self) -> float:
@@ -209,6 +215,8 @@ class GCPFO(Algorithm):
             raise ValueError(f"loss_scaling must be one of {LOSS_SCALING}, got {self.loss_scaling!r}")
         if self.zero_grad not in ZERO_GRAD:
             raise ValueError(f"zero_grad must be one of {ZERO_GRAD}, got {self.zero_grad!r}")
+        if self.grad_norm not in GRAD_NORM:
+            raise ValueError(f"grad_norm must be one of {GRAD_NORM}, got {self.grad_norm!r}")
 
     @property
     def regions(self) -> int:
@@ -269,6 +277,9 @@ class GCPFO(Algorithm):
         if self.uses_grad:
             G = grads.reshape(R, P, n)
             G = jnp.where(jnp.isfinite(L)[..., None] & jnp.isfinite(G), G, 0.0)
+            if self.grad_norm == "unit":
+                norm = jnp.linalg.norm(G, axis=2, keepdims=True)
+                G = G / jnp.where(norm > 0, norm, 1.0)
             if self.cov_from == "resampled":
                 G = jnp.take_along_axis(G, idx[..., None], axis=1)
             # Algorithm 1, Identify Task-Relevant Dimensions: Eqs. (3), (4), (5) per region

@@ -1,0 +1,243 @@
+"""Cells: the study's unit of work, one job that writes its own run directory.
+
+A :class:`Cell` is plain data (it pickles, so an executor may run it anywhere).
+Its :attr:`~Cell.id` is derived from what it computes, not from the part that
+asked for it, so a run shared by two parts (GC-PFO on the ablation task is also
+a benchmark run) is computed once. :func:`execute` runs a cell into
+``root/cells/<id>/`` and writes ``cell.json`` (atomically) last: a directory
+with ``cell.json`` is finished and is skipped by a rerun; one without it is
+resumed from its checkpoint.
+
+Kinds:
+
+* ``optimize``: one :func:`~codescape.optimize` run (confirmed best, history,
+  and with ``keep`` a deterministic subsample of the designs it evaluated, for
+  the t-SNE);
+* ``init``: ``L_init``, the mean float64 loss of designs drawn from the
+  distribution every algorithm starts from (uniform in ``[-0.5, 0.5]^n``);
+* ``landscape``: :func:`~codescape.analysis.sample_regions`;
+* ``render``: a design as a GIF and a still.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import io as cio
+
+__all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "KINDS"]
+
+KINDS = ("optimize", "init", "landscape", "render")
+
+
+def _hp_text(hp: dict) -> str:
+    return ",".join(f"{k}={v}" for k, v in sorted(hp.items())) or "default"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One job of the study.
+
+    Attributes:
+      kind: one of ``KINDS``.
+      task: task name; ``task_config`` its overrides (the scale's).
+      algo, hparams, seed, budget, population, restarts: the run (``optimize``).
+      keep: designs kept per iteration for the exploration figure (0: none).
+      confirm_points: confirmation points of the run.
+      extra: kind-specific settings (``landscape``: regions, samples;
+        ``init``: designs; ``render``: the design's source cell and frames).
+    """
+
+    kind: str
+    task: str
+    task_config: dict = field(default_factory=dict)
+    algo: str = ""
+    hparams: dict = field(default_factory=dict)
+    seed: int = 0
+    budget: int = 0
+    population: int | None = None
+    restarts: bool = False
+    keep: int = 0
+    confirm_points: int = 12
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def id(self) -> str:
+        """``<task>/<kind or algo>/<settings>/seed<k>``, a relative path."""
+        if self.kind == "optimize":
+            parts = [self.algo, _hp_text(self.hparams), f"pop{self.population}-B{self.budget}"
+                     + ("-restarts" if self.restarts else "") + (f"-keep{self.keep}" if self.keep else "")
+                     + (f"-cp{self.confirm_points}" if self.confirm_points != 12 else "")]
+        else:
+            extra = {k: v for k, v in self.extra.items() if k != "design"}
+            if "design" in self.extra:  # the rendered design's source, short
+                extra["of"] = hashlib.sha1(str(self.extra["design"]).encode()).hexdigest()[:10]
+            parts = [self.kind, _hp_text(extra)]
+        return "/".join([self.task, *parts, f"seed{self.seed}"]).replace(" ", "")
+
+    def spec(self) -> dict:
+        return cio_normalise(asdict(self))
+
+    def cost(self) -> float:
+        """A relative cost estimate (for the ETA): evaluations x horizon x (3 with gradients)."""
+        from .. import optim
+
+        steps = float(self.task_config.get("steps", 2048)) * float(self.task_config.get("n_envs", 1))
+        if self.kind == "optimize":
+            grad = 3.0 if optim.make(self.algo).uses_grad else 1.0
+            return self.budget * steps * grad
+        if self.kind == "landscape":
+            return 3.0 * self.extra["regions"] * self.extra["samples"] * steps
+        return 20.0 * steps
+
+
+def cio_normalise(obj):
+    return json.loads(json.dumps(obj, default=cio.jsonable))
+
+
+def cell_dir(root, cell: Cell) -> Path:
+    return Path(root) / "cells" / cell.id
+
+
+def is_done(root, cell: Cell) -> bool:
+    return (cell_dir(root, cell) / "cell.json").exists()
+
+
+def load(root, cell: Cell) -> dict:
+    """The finished cell's ``cell.json``."""
+    return cio.load_json(cell_dir(root, cell) / "cell.json")
+
+
+def _task(cell: Cell):
+    """The cell's task, one object per configuration in this process, so its
+    compiled programs are shared by every cell that uses it."""
+    return _make_task(cell.task, json.dumps(cell.task_config, sort_keys=True))
+
+
+@functools.lru_cache(maxsize=None)
+def _make_task(name: str, config: str):
+    from .. import tasks
+
+    return tasks.make(name, **json.loads(config))
+
+
+def _optimize(cell: Cell, d: Path, root: Path) -> dict:
+    from ..optim import optimize
+
+    task = _task(cell)
+    kept: dict[int, tuple] = {}
+    explored = d / "explored.npz"
+    if cell.keep and explored.exists():
+        z = cio.load_npz(explored)
+        for it in np.unique(z["iteration"]):
+            m = z["iteration"] == it
+            kept[int(it)] = (z["X"][m], z["loss"][m])
+
+    def keep(row, X, L):
+        it = int(row["iteration"])
+        rng = np.random.default_rng([cell.seed, it])
+        j = rng.choice(len(X), size=min(cell.keep, len(X)), replace=False)
+        kept[it] = (np.asarray(X)[j], np.asarray(L)[j])
+        if it % 5 == 0:
+            _save_explored(explored, kept)
+
+    res = optimize(task, cell.algo, budget=cell.budget, seed=cell.seed, population=cell.population,
+                   restarts=cell.restarts, out=d, resume=True, callback=keep if cell.keep else None,
+                   confirm_points=cell.confirm_points, compiled_loop=False, **cell.hparams)
+    if cell.keep:
+        _save_explored(explored, kept)
+    h = res.history
+    curve = [(int(r["evaluations"]), float(r["confirmed_best_loss"])) for r in h if np.isfinite(r["confirmed_best_loss"])]
+    return {
+        "best_loss": float(res.best_loss),
+        "found_loss": float(res.found_loss),
+        "found_best_loss": float(res.found_best_loss),
+        "evaluations": int(res.evaluations),
+        "curve": curve,
+        "restarts": int(max((r["restart"] for r in h), default=0)),
+        "search_seconds": float(h[-1]["wall_time"]) if h else 0.0,
+        "confirm_seconds": float(res.confirm_seconds),
+    }
+
+
+def _save_explored(path: Path, kept: dict):
+    its = sorted(kept)
+    if not its:
+        return
+    cio.save_npz(path, X=np.concatenate([kept[i][0] for i in its]), loss=np.concatenate([kept[i][1] for i in its]),
+                 iteration=np.concatenate([np.full(len(kept[i][1]), i) for i in its]))
+
+
+def _init(cell: Cell, d: Path, root: Path) -> dict:
+    import jax
+
+    task = _task(cell)
+    n = int(cell.extra["designs"])
+    X = np.asarray(jax.random.uniform(jax.random.PRNGKey(cell.seed), (n, task.dim), minval=-0.5, maxval=0.5))
+    L = task.confirm(X)
+    cio.save_npz(d / "init.npz", X=X, loss=L)
+    finite = L[np.isfinite(L)]
+    return {"L_init": float(finite.mean()) if finite.size else float("nan"), "losses": L.tolist(),
+            "nominal_loss": float(task.confirm(np.zeros((1, task.dim)))[0])}
+
+
+def _landscape(cell: Cell, d: Path, root: Path) -> dict:
+    from ..analysis import sample_regions
+
+    task = _task(cell)
+    rs = sample_regions(task, n_regions=int(cell.extra["regions"]), n_samples=int(cell.extra["samples"]),
+                        seed=cell.seed, out=d, population=cell.population,
+                        pfo_hparams={"particles": int(cell.extra["particles"]), "sigma": float(cell.extra["sigma"])})
+    return {"regions": len(rs.rows)}
+
+
+def _render(cell: Cell, d: Path, root: Path) -> dict:
+    from ..render import render
+
+    task = _task(cell)
+    z = cio.load_npz(Path(root) / cell.extra["design"])
+    x = np.asarray(z["x"], np.float64)
+    frames = int(cell.extra.get("frames", 120))
+    gif = render(task, x, d / "best.gif", frames=frames)
+    png = render(task, x, d / "best.png", frames=frames)
+    return {"gif": str(gif.relative_to(d)), "png": str(png.relative_to(d)), "loss": float(task.confirm(x[None])[0]),
+            "source": cell.extra["design"]}
+
+
+_RUN = {"optimize": _optimize, "init": _init, "landscape": _landscape, "render": _render}
+
+
+def execute(root, cell: Cell) -> dict:
+    """Run ``cell`` into its directory (resuming a partial one) unless it is finished.
+
+    Returns the cell's record: ``{"id", "spec", "status", "result", "seconds"}``.
+    An exception propagates (the runner decides about retries); nothing is
+    marked finished unless the cell completed.
+    """
+    if cell.kind not in _RUN:
+        raise ValueError(f"unknown cell kind {cell.kind!r}; choose one of {', '.join(KINDS)}")
+    d = cell_dir(root, cell)
+    if is_done(root, cell):
+        return load(root, cell)
+    d.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    result = _RUN[cell.kind](cell, d, Path(root))
+    rec = {"id": cell.id, "spec": cell.spec(), "status": "done", "result": result,
+           "seconds": time.perf_counter() - t0, "versions": cio.versions()}
+    cio.save_json(d / "cell.json", rec)
+    return rec
+
+
+def failure_record(cell: Cell, error: BaseException, attempts: int) -> dict:
+    """What a failed cell leaves for the report."""
+    return {"id": cell.id, "spec": cell.spec(), "status": "failed", "attempts": int(attempts),
+            "error": f"{type(error).__name__}: {error}",
+            "traceback": "".join(traceback.format_exception(type(error), error, error.__traceback__))}

@@ -1,0 +1,219 @@
+"""What the study runs: the cells of each part, in three stages.
+
+Stage 1 needs nothing: the benchmark grid (which on the exploration task also
+keeps the designs it evaluated), the ablation, the landscape, the GC-PFO / PFO
+readings and ``L_init`` per task. Stage 2 needs the benchmark's selected
+hyperparameters: the sample-efficiency runs and CMA-ES / GA under each bound
+handling. Stage 3 renders each task's best confirmed design.
+
+Every run of every part uses the scale's seeds and sizes (:mod:`.scales`);
+the paper's protocol is in the docstrings of the functions below.
+"""
+
+from __future__ import annotations
+
+from .cells import Cell
+from .scales import PARTS, READINGS, TASKS, Scale
+
+__all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_cells", "BASELINES", "ALGORITHMS"]
+
+#: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
+BASELINES = ("sgd", "adam", "cma-es", "ga")
+ALGORITHMS = ("gc-pfo", "pfo", *BASELINES)
+ABLATIONS = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
+
+
+def parse_only(only, scale: Scale) -> tuple[tuple, tuple]:
+    """``--only`` items -> (parts, tasks); each item a part or a task name (none: all)."""
+    parts, tasks = [], []
+    for item in only or ():
+        for name in str(item).split(","):
+            name = name.strip()
+            if not name:
+                continue
+            if name in PARTS:
+                parts.append(name)
+            elif name in TASKS:
+                tasks.append(name)
+            else:
+                raise ValueError(f"--only takes parts ({', '.join(PARTS)}) or tasks ({', '.join(TASKS)}); got {name!r}")
+    tasks = [t for t in (tasks or TASKS) if t in scale.tasks]
+    return tuple(parts or PARTS), tuple(tasks)
+
+
+def _pop(scale: Scale, task: str):
+    return scale.population.get(task)
+
+
+def _run(scale, task, algo, hp, seed, budget=None, population=None, **kw) -> Cell:
+    return Cell("optimize", task, dict(scale.tasks[task]), algo, dict(hp), int(seed),
+                int(budget or scale.budget[task]), population, **kw)
+
+
+def grid(scale: Scale, task: str) -> list[tuple[str, dict, int | None]]:
+    """``(algo, hyperparameters, population)`` of the benchmark on ``task`` (the paper's):
+    GC-PFO and PFO with P particles per region and sigma; SGD (momentum 0.9) and
+    Adam over the learning rates; CMA-ES and GA over sigma x two populations."""
+    pfo_hp = {"particles": scale.particles, "sigma": scale.sigma}
+    out = [("gc-pfo", pfo_hp, _pop(scale, task)), ("pfo", pfo_hp, _pop(scale, task))]
+    for algo in ("sgd", "adam"):
+        out += [(algo, {"learning_rate": lr}, _pop(scale, task)) for lr in scale.learning_rates]
+    for algo in ("cma-es", "ga"):
+        out += [(algo, {"sigma": s}, int(p)) for s in scale.evo_sigmas for p in scale.evo_populations[task]]
+    return out
+
+
+def benchmark_cells(scale: Scale, task: str) -> list[Cell]:
+    keep = scale.exploration_keep if task == scale.exploration_task else 0
+    return [_run(scale, task, a, hp, s, population=p, keep=keep) for a, hp, p in grid(scale, task) for s in scale.seeds]
+
+
+def ablation_cells(scale: Scale) -> list[Cell]:
+    """GC-PFO, PFO and the two ablations on the ablation task (GC-PFO's settings)."""
+    task = scale.ablation_task
+    if task not in scale.tasks:
+        return []
+    hp = {"particles": scale.particles, "sigma": scale.sigma}
+    keep = scale.exploration_keep if task == scale.exploration_task else 0
+    out = []
+    for algo in ABLATIONS:
+        k = keep if (algo in ("gc-pfo", "pfo") and (scale.ablation_budget or scale.budget[task]) == scale.budget[task]) else 0
+        out += [_run(scale, task, algo, hp, s, budget=scale.ablation_budget, population=_pop(scale, task), keep=k)
+                for s in scale.seeds]
+    return out
+
+
+def reading_label(reading: tuple) -> str:
+    c, s, g = reading
+    return f"C from {c}, {'raw' if s == 'raw' else 'standardised'} losses, {'raw' if g == 'raw' else 'unit'} gradients"
+
+
+def reading_hparams(algo: str, reading: tuple) -> dict:
+    c, s, g = reading
+    if algo == "pfo":  # PFO has no C: only the loss scaling applies
+        return {"loss_scaling": s}
+    return {"cov_from": c, "loss_scaling": s, "grad_norm": g}
+
+
+LITERAL = {"cov_from": "resampled", "loss_scaling": "raw", "grad_norm": "raw"}
+
+
+def readings_cells(scale: Scale, task: str) -> list[Cell]:
+    """GC-PFO, PFO and both ablations under every reading (``scales.READINGS``);
+    settings at their literal defaults are left out of the hyperparameters, so the
+    literal reading's cells are the benchmark's."""
+    base = {"particles": scale.particles, "sigma": scale.sigma}
+    keep = scale.exploration_keep if task == scale.exploration_task else 0
+    out = []
+    for reading in READINGS:
+        for algo in ABLATIONS:
+            hp = {**base, **{k: v for k, v in reading_hparams(algo, reading).items() if LITERAL[k] != v}}
+            k = keep if algo in ("gc-pfo", "pfo") and hp == base else 0
+            out += [_run(scale, task, algo, hp, s, population=_pop(scale, task), keep=k) for s in scale.seeds]
+    return _unique(out)
+
+
+def init_cells(scale: Scale, tasks) -> list[Cell]:
+    return [Cell("init", t, dict(scale.tasks[t]), extra={"designs": scale.init_designs}) for t in tasks]
+
+
+def landscape_cells(scale: Scale, tasks) -> list[Cell]:
+    from .. import tasks as tk
+
+    out = []
+    for t in tasks:
+        n = scale.landscape_samples.get(t) or tk.make(t, **scale.tasks[t]).region_samples
+        out.append(Cell("landscape", t, dict(scale.tasks[t]), population=_pop(scale, t),
+                        extra={"regions": scale.landscape_regions, "samples": int(n), "particles": scale.particles,
+                               "sigma": scale.sigma}))
+    return out
+
+
+def stage1(scale: Scale, parts, tasks) -> list[Cell]:
+    cells = []
+    if {"benchmark", "efficiency", "designs", "readings"} & set(parts):
+        cells += init_cells(scale, tasks)
+    if {"benchmark", "efficiency", "designs"} & set(parts):
+        for t in tasks:
+            cells += benchmark_cells(scale, t)
+    if "exploration" in parts and scale.exploration_task in tasks:
+        cells += benchmark_cells(scale, scale.exploration_task)
+    if "ablation" in parts and scale.ablation_task in tasks:
+        cells += ablation_cells(scale)
+        cells += init_cells(scale, [scale.ablation_task])
+    if "landscape" in parts:
+        cells += landscape_cells(scale, tasks)
+    if "readings" in parts:
+        for t in scale.readings_tasks:
+            if t in tasks:
+                cells += benchmark_cells(scale, t)  # CMA-ES / GA's selection for the bounds cells
+                cells += readings_cells(scale, t)
+    return _unique(cells)
+
+
+class Selection:
+    """Each algorithm's best hyperparameters per task, by mean confirmed best loss
+    over seeds (ties: the first in grid order). ``rows``: the benchmark records."""
+
+    def __init__(self, rows: list[dict]):
+        from .summarise import select_best
+
+        self.best = select_best(rows)
+
+    def get(self, task: str, algo: str):
+        return self.best.get((task, algo))
+
+
+def efficiency_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
+    """Each baseline at its best hyperparameters with the restart rule, up to ``M x B``."""
+    out = []
+    for t in tasks:
+        for algo in BASELINES:
+            best = sel.get(t, algo)
+            if best is None:
+                continue
+            out += [_run(scale, t, algo, best["hparams"], s, budget=scale.efficiency_factor * scale.budget[t],
+                         population=best["population"], restarts=True, confirm_points=40)
+                    for s in scale.efficiency_seeds]
+    return out
+
+
+def bounds_cells(scale: Scale, task: str, sel: Selection) -> list[Cell]:
+    """CMA-ES and GA at their best hyperparameters, told the clipped or the unclipped samples."""
+    out = []
+    for algo in ("cma-es", "ga"):
+        best = sel.get(task, algo)
+        if best is None:
+            continue
+        for bounds in ("clip", "evaluate-clipped"):
+            hp = {**best["hparams"], "bounds": bounds} if bounds != "clip" else dict(best["hparams"])
+            out += [_run(scale, task, algo, hp, s, population=best["population"]) for s in scale.seeds]
+    return out
+
+
+def stage2(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
+    cells = []
+    if "efficiency" in parts:
+        cells += efficiency_cells(scale, tasks, sel)
+    if "readings" in parts:
+        for t in scale.readings_tasks:
+            if t in tasks:
+                cells += bounds_cells(scale, t, sel)
+    return _unique(cells)
+
+
+def stage3(scale: Scale, parts, tasks, best_designs: dict) -> list[Cell]:
+    """Render each task's best confirmed design (``best_designs``: task -> best.npz path)."""
+    if "designs" not in parts:
+        return []
+    return [Cell("render", t, dict(scale.tasks[t]), extra={"design": str(best_designs[t]), "frames": scale.render_frames})
+            for t in tasks if t in best_designs]
+
+
+def _unique(cells):
+    seen, out = set(), []
+    for c in cells:
+        if c.id not in seen:
+            seen.add(c.id)
+            out.append(c)
+    return out

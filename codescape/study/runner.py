@@ -1,0 +1,192 @@
+"""Run the study: stages of cells through an executor, skipping finished cells.
+
+:func:`run_study` writes ``DIR/study.json`` (the scale, the selection of parts
+and tasks, versions), runs the three stages of :mod:`.plan` into
+``DIR/cells/``, records failed cells in ``DIR/failed.json``, and finally writes
+``DIR/report.html`` (:mod:`.report`). A rerun with the same ``DIR`` skips every
+finished cell and resumes a partial one from its checkpoint, so a killed study
+finishes with the same results as one run straight through.
+
+Executors run a list of cells and yield each one's record as it finishes; the
+default, :class:`InProcess`, runs them one after another in this process.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from .. import io as cio
+from . import plan as pl
+from .cells import Cell, execute, failure_record, is_done, load
+from .scales import Scale, scale as get_scale
+
+__all__ = ["run_study", "InProcess", "Progress", "collect"]
+
+
+class Progress:
+    """``cells done / running / left`` and an ETA (from the cost of the cells done so far) on stderr."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+        self.cost_done = 0.0
+        self.n_done = 0
+
+    def show(self, stage: str, done: int, running: list[str], left: int, cost_left: float):
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        rate = self.cost_done / el if el > 0 and self.cost_done > 0 else None
+        eta = f"{cost_left / rate / 60:.1f} min" if rate else "?"
+        now = running[0] if running else "-"
+        sys.stderr.write(f"[study {stage}] done {done}, running {len(running)} ({now}), left {left}, "
+                         f"ETA {eta} (this stage), elapsed {el / 60:.1f} min\n")
+        sys.stderr.flush()
+
+
+class InProcess:
+    """Run cells one after another in this process (the default executor)."""
+
+    name = "in-process"
+
+    def run(self, root: Path, cells: list[Cell], on_start=None):
+        for c in cells:
+            if on_start is not None:
+                on_start(c)
+            try:
+                yield c, execute(root, c), None
+            except KeyboardInterrupt:
+                raise
+            except Exception as e:  # recorded; the rest of the study goes on
+                yield c, None, failure_record(c, e, attempts=1)
+
+
+def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Progress, failed: dict,
+               budget: list | None) -> dict:
+    records = {}
+    todo = []
+    for c in cells:
+        if is_done(root, c):
+            records[c.id] = load(root, c)
+        else:
+            todo.append(c)
+    if not todo:
+        return records
+    cost_left = sum(c.cost() for c in todo)
+    running: list[str] = []
+    started = [0]
+
+    def on_start(c):
+        if budget is not None:
+            if budget[0] <= 0:
+                raise KeyboardInterrupt("stopped after the requested number of cells (stop_after)")
+            budget[0] -= 1
+        started[0] += 1
+        running[:] = [c.id]
+        progress.show(stage, len(records), running, len(todo) - started[0], cost_left)
+
+    for c, rec, fail in executor.run(root, todo, on_start=on_start):
+        cost_left -= c.cost()
+        if rec is not None:
+            records[c.id] = rec
+            progress.cost_done += c.cost()
+            failed.pop(c.id, None)
+        else:
+            failed[c.id] = fail
+            cio.save_json(root / "failed.json", failed)
+            if progress.enabled:
+                sys.stderr.write(f"[study {stage}] FAILED {c.id}: {fail['error']}\n")
+    running.clear()
+    progress.show(stage, len(records), running, 0, 0.0)
+    return records
+
+
+def collect(root: Path, cells: list[Cell]) -> list[dict]:
+    """The finished records of ``cells`` (unfinished ones left out)."""
+    return [load(root, c) for c in cells if is_done(root, c)]
+
+
+def benchmark_rows(records: list[dict]) -> list[dict]:
+    """Flat rows (task, algo, hparams, population, seed, best_loss) of optimize records."""
+    rows = []
+    for r in records:
+        s = r["spec"]
+        if s["kind"] != "optimize":
+            continue
+        rows.append({"task": s["task"], "algo": s["algo"], "hparams": s["hparams"], "population": s["population"],
+                     "seed": s["seed"], "best_loss": r["result"]["best_loss"], "id": r["id"]})
+    return rows
+
+
+def run_study(scale="smoke", out="study", only=None, executor=None, progress: bool = True,
+              stop_after: int | None = None, report: bool = True) -> dict:
+    """Run the study at ``scale`` into ``out`` and write its report.
+
+    Args:
+      scale: ``smoke``, ``laptop``, ``paper`` or a :class:`Scale`.
+      out: the study directory (rerun to resume).
+      only: parts and/or task names (:data:`~codescape.study.scales.PARTS`,
+        :data:`~codescape.study.scales.TASKS`); default all.
+      executor: where cells run (default :class:`InProcess`).
+      progress: print cells done / running / left and an ETA.
+      stop_after: start at most this many cells, then raise KeyboardInterrupt
+        (tests of resumption: a kill between cells).
+      report: write ``report.html`` at the end.
+
+    Returns:
+      ``{"dir", "cells", "failed", "report"}``.
+    """
+    sc: Scale = get_scale(scale)
+    root = Path(out)
+    parts, tasks = pl.parse_only(only, sc)
+    executor = executor or InProcess()
+    record = {"scale": sc.record(), "versions": cio.versions()}
+    old = cio.load_json(root / "study.json") if (root / "study.json").exists() else None
+    if old is not None and cio.load_json(root / "study.json")["scale"] != _normal(sc.record()):
+        raise ValueError(f"{root} holds a study at another scale ({old['scale']['name']}); use another --out")
+    root.mkdir(parents=True, exist_ok=True)
+    cio.save_json(root / "study.json", {**record, "executor": executor.name,
+                                        "only": {"parts": list(parts), "tasks": list(tasks)}})
+    failed = cio.load_json(root / "failed.json") if (root / "failed.json").exists() else {}
+    prog = Progress(progress)
+    budget = [int(stop_after)] if stop_after is not None else None
+
+    s1 = pl.stage1(sc, parts, tasks)
+    r1 = _run_stage(root, "1/3", s1, executor, prog, failed, budget)
+    sel = pl.Selection([row for row in benchmark_rows(list(r1.values()))
+                        if row["id"] in {c.id for t in tasks for c in pl.benchmark_cells(sc, t)}])
+    s2 = pl.stage2(sc, parts, tasks, sel)
+    r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget)
+    s3 = pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
+    r3 = _run_stage(root, "3/3", s3, executor, prog, failed, budget)
+    cio.save_json(root / "failed.json", failed)
+    path = None
+    if report:
+        from .report import write_report
+
+        path = write_report(root)
+    return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed, "report": path}
+
+
+def _normal(obj):
+    from .cells import cio_normalise
+
+    return cio_normalise(obj)
+
+
+def best_designs(root: Path, sc: Scale, tasks) -> dict:
+    """task -> ``best.npz`` of the lowest confirmed loss among its finished benchmark cells."""
+    out = {}
+    for t in tasks:
+        best = None
+        for c in pl.benchmark_cells(sc, t):
+            if not is_done(root, c):
+                continue
+            L = load(root, c)["result"]["best_loss"]
+            if best is None or L < best[0]:
+                best = (L, f"cells/{c.id}/best.npz")
+        if best is not None:
+            out[t] = best[1]
+    return out

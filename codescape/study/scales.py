@@ -1,0 +1,159 @@
+"""The study's three scales: what each part runs, and how big.
+
+A :class:`Scale` is plain data: the study (:mod:`codescape.study.plan`) reads
+every size from it, so ``smoke`` (the test suite's), ``laptop`` and ``paper``
+run the same code. The paper's values are in ``PAPER``; ``laptop`` was sized
+from costs measured on a 2-core machine (``docs/results/``, README).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Scale", "SCALES", "PARTS", "TASKS", "scale"]
+
+TASKS = ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320")
+
+#: the study's parts, in the order they run (``--only`` takes these names and task names)
+PARTS = ("benchmark", "efficiency", "exploration", "ablation", "landscape", "readings", "designs")
+
+#: GC-PFO readings the study compares (``readings`` part): (cov_from, loss_scaling, grad_norm)
+READINGS = tuple(
+    (c, s, g) for c in ("resampled", "evaluated") for s in ("raw", "standardize") for g in ("raw", "unit")
+)
+
+
+@dataclass(frozen=True)
+class Scale:
+    """Every size of the study.
+
+    Attributes:
+      name: ``smoke``, ``laptop`` or ``paper`` (or your own).
+      tasks: task name -> configuration overrides (horizon, environments).
+      budget: task name -> ``B``, evaluations per benchmark run.
+      population: task name -> candidates per iteration of GC-PFO, PFO, SGD and
+        Adam (None: the task's default, the paper's 250 / 500).
+      particles: GC-PFO / PFO particles per region (paper: 50).
+      sigma: GC-PFO / PFO step size (paper: 0.2).
+      seeds: seeds of every benchmark, ablation and readings cell.
+      learning_rates: SGD and Adam grid (paper: 10 values log-spaced over 3 decades).
+      evo_sigmas: CMA-ES and GA step sizes.
+      evo_populations: task name -> the two population sizes of CMA-ES and GA.
+      efficiency_factor: ``M``: baselines run up to ``M x B`` evaluations.
+      efficiency_seeds: seeds of the sample-efficiency runs.
+      exploration_task, exploration_keep: t-SNE task; designs kept per iteration
+        of each run (a deterministic subsample).
+      ablation_task, ablation_budget: the ablation's task and ``B`` (None: its
+        benchmark budget).
+      landscape_regions: regions per task (paper: 1,000).
+      landscape_samples: task -> samples per region (None: the task's, paper's).
+      readings_tasks: tasks of the readings part.
+      init_designs: designs drawn from the common initial distribution to
+        estimate ``L_init`` (their mean float64 loss).
+      render_frames: frames of each best design's GIF.
+      slice_grid: points per side of the landscape slices.
+    """
+
+    name: str
+    tasks: dict
+    budget: dict
+    population: dict = field(default_factory=dict)
+    particles: int = 50
+    sigma: float = 0.2
+    seeds: tuple = (0, 1, 2, 3, 4)
+    learning_rates: tuple = tuple(float(v) for v in np.geomspace(1e-3, 1.0, 10))
+    evo_sigmas: tuple = (0.1, 0.2, 0.4, 0.8)
+    evo_populations: dict = field(default_factory=dict)
+    efficiency_factor: int = 1000
+    efficiency_seeds: tuple = (0, 1, 2, 3, 4)
+    exploration_task: str = "locomotion_155"
+    exploration_keep: int = 8
+    ablation_task: str = "locomotion_155"
+    ablation_budget: int | None = None
+    landscape_regions: int = 1000
+    landscape_samples: dict = field(default_factory=dict)
+    readings_tasks: tuple = ("locomotion_84",)
+    init_designs: int = 32
+    render_frames: int = 120
+    slice_grid: int = 25
+
+    def record(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _per_task(v):
+    return {t: v for t in TASKS}
+
+
+PAPER = Scale(
+    name="paper",
+    tasks={t: {} for t in TASKS},
+    budget=_per_task(50_000),
+    evo_populations={"locomotion_84": (50, 250), **{t: (50, 500) for t in TASKS[1:]}},
+    efficiency_factor=1000,
+    landscape_regions=1000,
+)
+
+LAPTOP = Scale(
+    name="laptop",
+    tasks={
+        "locomotion_84": {},
+        "locomotion_155": {"steps": 1024},
+        "manipulation_216": {"steps": 300, "n_envs": 2},
+        "manipulation_320": {"steps": 300, "n_envs": 2},
+    },
+    budget={"locomotion_84": 5_000, "locomotion_155": 5_000, "manipulation_216": 1_000, "manipulation_320": 1_000},
+    population={"locomotion_84": 250, "locomotion_155": 250, "manipulation_216": 100, "manipulation_320": 100},
+    seeds=(0, 1, 2),
+    learning_rates=tuple(float(v) for v in np.geomspace(1e-3, 1.0, 4)),
+    evo_sigmas=(0.1, 0.2, 0.4, 0.8),
+    evo_populations={"locomotion_84": (50, 250), "locomotion_155": (50, 250),
+                     "manipulation_216": (50, 100), "manipulation_320": (50, 100)},
+    efficiency_factor=10,
+    efficiency_seeds=(0,),
+    exploration_keep=8,
+    ablation_budget=5_000,
+    landscape_regions=40,
+    landscape_samples={"locomotion_84": 100, "locomotion_155": 100, "manipulation_216": 50, "manipulation_320": 50},
+    init_designs=16,
+    render_frames=60,
+)
+
+SMOKE = Scale(
+    name="smoke",
+    tasks={
+        "locomotion_84": {"steps": 60},
+        "locomotion_155": {"steps": 60},
+        "manipulation_216": {"steps": 20, "n_envs": 1},
+        "manipulation_320": {"steps": 20, "n_envs": 1},
+    },
+    budget=_per_task(48),
+    population=_per_task(16),
+    particles=8,
+    seeds=(0, 1),
+    learning_rates=(0.01, 0.1),
+    evo_sigmas=(0.2, 0.4),
+    evo_populations=_per_task((16,)),  # one batch shape for every algorithm: one compilation per task
+    efficiency_factor=2,
+    efficiency_seeds=(0,),
+    exploration_keep=4,
+    landscape_regions=3,
+    landscape_samples=_per_task(16),
+    init_designs=4,
+    render_frames=8,
+    slice_grid=4,  # 16 points: the same batch shape as the populations
+)
+
+SCALES = {s.name: s for s in (SMOKE, LAPTOP, PAPER)}
+
+
+def scale(name_or_scale) -> Scale:
+    """A scale by name (``smoke``, ``laptop``, ``paper``) or a Scale itself."""
+    if isinstance(name_or_scale, Scale):
+        return name_or_scale
+    if name_or_scale not in SCALES:
+        raise ValueError(f"unknown scale {name_or_scale!r}; choose one of {', '.join(SCALES)}")
+    return SCALES[name_or_scale]

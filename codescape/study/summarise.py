@@ -1,0 +1,167 @@
+"""The study's numbers from its cells: pure functions, each tested on constructed data.
+
+Definitions (the report states them too):
+
+* ``improvement = (L_init - L_best) / |L_init|``, with ``L_init`` the mean
+  float64 loss of designs drawn from the distribution every algorithm starts
+  from (uniform in ``[-0.5, 0.5]^n``), one value per task, and ``L_best`` a
+  run's confirmed best;
+* GC-PFO's **margin** over the next best baseline:
+  ``(imp_GC-PFO - imp_next) / |imp_next|`` (the paper's "29 % better");
+* an ablation's **gap**: ``(imp_GC-PFO - imp_variant) / |imp_GC-PFO|`` (the
+  paper's "PFO yields 58 % worse improvements");
+* the **sample-efficiency factor**: the evaluations a baseline needs until
+  its confirmed best-so-far reaches GC-PFO's mean final confirmed loss,
+  divided by GC-PFO's budget ``B``; the confirmation points are log-spaced,
+  so the factor is an upper bound at that resolution; ``None`` if never
+  within ``M x B``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+__all__ = [
+    "select_best", "improvement", "margin", "gap", "evaluations_to_reach", "efficiency_factor", "curve_band",
+    "patterns", "spearman", "hp_key",
+]
+
+
+def hp_key(hparams: dict, population) -> str:
+    return json.dumps({"hparams": hparams, "population": population}, sort_keys=True)
+
+
+def select_best(rows: list[dict]) -> dict:
+    """Best configuration of each ``(task, algo)`` by mean ``best_loss`` over seeds.
+
+    Args:
+      rows: dicts with ``task``, ``algo``, ``hparams``, ``population``, ``seed``
+        and ``best_loss`` (confirmed), in grid order.
+    Returns:
+      ``{(task, algo): {"hparams", "population", "mean", "std", "losses", "seeds"}}``;
+      configurations with a non-finite mean lose to any finite one; ties keep
+      the first in ``rows`` order.
+    """
+    groups: dict = {}
+    for r in rows:
+        g = groups.setdefault((r["task"], r["algo"]), {}).setdefault(
+            hp_key(r["hparams"], r["population"]),
+            {"hparams": r["hparams"], "population": r["population"], "losses": [], "seeds": []})
+        g["losses"].append(float(r["best_loss"]))
+        g["seeds"].append(int(r["seed"]))
+    out = {}
+    for key, configs in groups.items():
+        best = None
+        for g in configs.values():
+            L = np.asarray(g["losses"], float)
+            mean = float(L.mean()) if np.all(np.isfinite(L)) else math.inf
+            cand = {**g, "mean": mean, "std": float(L.std()) if np.isfinite(mean) else math.nan}
+            if best is None or cand["mean"] < best["mean"]:
+                best = cand
+        out[key] = best
+    return out
+
+
+def improvement(L_init: float, L_best) -> np.ndarray | float:
+    """``(L_init - L_best) / |L_init|``."""
+    return (L_init - np.asarray(L_best, float)) / abs(L_init)
+
+
+def margin(imp_gc: float, imp_next: float) -> float:
+    """GC-PFO's margin over the next best: ``(imp_gc - imp_next) / |imp_next|``."""
+    return float((imp_gc - imp_next) / abs(imp_next)) if imp_next != 0 else math.inf
+
+
+def gap(imp_gc: float, imp_variant: float) -> float:
+    """How much worse a variant improves: ``(imp_gc - imp_variant) / |imp_gc|``."""
+    return float((imp_gc - imp_variant) / abs(imp_gc)) if imp_gc != 0 else math.nan
+
+
+def evaluations_to_reach(curve, target: float):
+    """First evaluation count of ``curve`` (``[(evals, best_so_far), ...]``) with loss <= target, else None."""
+    for e, L in curve:
+        if L <= target:
+            return int(e)
+    return None
+
+
+def efficiency_factor(curves, target: float, budget: int) -> dict:
+    """Per-seed factors ``evaluations_to_reach / budget`` and their median over the seeds that reached it.
+
+    Returns ``{"factors": [...], "median": float | None, "reached": k, "runs": n, "max_factor": float}``
+    (``max_factor``: the longest run's evaluations / budget).
+    """
+    f = []
+    for c in curves:
+        e = evaluations_to_reach(c, target)
+        f.append(None if e is None else e / budget)
+    got = [v for v in f if v is not None]
+    longest = max((c[-1][0] for c in curves if c), default=0)
+    return {"factors": f, "median": float(np.median(got)) if got else None, "reached": len(got), "runs": len(f),
+            "max_factor": longest / budget}
+
+
+def curve_band(curves):
+    """``(evals, mean, low, high)`` of best-so-far curves on the union of their points
+    (each curve held constant after its last point, undefined before its first)."""
+    pts = sorted({e for c in curves for e, _ in c})
+    if not pts:
+        return (np.zeros(0),) * 4
+    M = np.full((len(curves), len(pts)), np.nan)
+    for i, c in enumerate(curves):
+        j = 0
+        cur = np.nan
+        for k, e in enumerate(pts):
+            while j < len(c) and c[j][0] <= e:
+                cur = c[j][1]
+                j += 1
+            M[i, k] = cur
+    ok = np.all(np.isfinite(M), axis=0)
+    return np.asarray(pts)[ok], M[:, ok].mean(0), M[:, ok].min(0), M[:, ok].max(0)
+
+
+def spearman(a, b) -> float:
+    """Spearman rank correlation (average ranks for ties) over the finite pairs."""
+    from scipy.stats import spearmanr
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    ok = np.isfinite(a) & np.isfinite(b)
+    if ok.sum() < 3:
+        return math.nan
+    return float(spearmanr(a[ok], b[ok]).statistic)
+
+
+def patterns(rows: list[dict], reading: str = "raw", bins: int = 5) -> dict:
+    """The paper's three patterns as numbers, from region rows (``analysis.ROW_COLUMNS``).
+
+    1. eigenvectors for 90 % of the gradient variance: median and range;
+    2. effective dimensionality against quality: least-squares slope and Spearman;
+    3. morphology contribution in the lowest and the highest quality bin
+       (equal-width bins, as the analysis figures).
+    """
+    q = np.asarray([r["quality"] for r in rows], float)
+    k90 = np.asarray([r[f"k90_{reading}"] for r in rows], float)
+    ed = np.asarray([r[f"ed_{reading}"] for r in rows], float)
+    morph = np.asarray([r[f"morphology_{reading}"] for r in rows], float)
+    ok = np.isfinite(q) & np.isfinite(ed)
+    slope = float(np.polyfit(q[ok], ed[ok], 1)[0]) if ok.sum() >= 2 and np.ptp(q[ok]) > 0 else math.nan
+    from ..analysis.figures import bin_by_quality
+
+    _, m, _, n = bin_by_quality(q, morph, bins)
+    fk = k90[np.isfinite(k90)]
+    return {
+        "reading": reading,
+        "regions": int(len(rows)),
+        "k90_median": float(np.median(fk)) if fk.size else math.nan,
+        "k90_min": float(fk.min()) if fk.size else math.nan,
+        "k90_max": float(fk.max()) if fk.size else math.nan,
+        "ed_median": float(np.nanmedian(ed)) if ed.size else math.nan,
+        "ed_slope": slope,
+        "ed_spearman": spearman(q, ed),
+        "morph_low": float(m[0]) if m.size else math.nan,
+        "morph_high": float(m[-1]) if m.size else math.nan,
+        "bins": int(bins),
+    }

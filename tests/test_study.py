@@ -1,0 +1,189 @@
+"""The study (issue 11): selection, the reported numbers on constructed data, the
+smoke study end to end with its report in a real headless Chromium, and a
+killed study that resumes without redoing finished cells."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codescape.study import plan as pl
+from codescape.study import run_study, scale
+from codescape.study import summarise as sm
+from codescape.study.cells import cell_dir, load
+
+
+def _row(algo, hp, seed, loss, task="t", pop=10):
+    return {"task": task, "algo": algo, "hparams": hp, "population": pop, "seed": seed, "best_loss": loss}
+
+
+def test_selection_picks_the_lowest_mean_confirmed_loss():
+    rows = [
+        _row("sgd", {"learning_rate": 0.1}, 0, -1.0), _row("sgd", {"learning_rate": 0.1}, 1, -0.2),   # mean -0.6
+        _row("sgd", {"learning_rate": 0.01}, 0, -0.7), _row("sgd", {"learning_rate": 0.01}, 1, -0.6),  # mean -0.65
+        _row("sgd", {"learning_rate": 1.0}, 0, -3.0), _row("sgd", {"learning_rate": 1.0}, 1, math.inf),  # a failed seed
+        _row("cma-es", {"sigma": 0.2}, 0, -0.5, pop=50), _row("cma-es", {"sigma": 0.2}, 0, -0.9, pop=250),
+        _row("cma-es", {"sigma": 0.4}, 0, -0.9, pop=50),  # ties with pop 250: the first in order wins
+    ]
+    best = sm.select_best(rows)
+    assert best[("t", "sgd")]["hparams"] == {"learning_rate": 0.01}
+    assert best[("t", "sgd")]["mean"] == pytest.approx(-0.65)
+    assert best[("t", "sgd")]["std"] == pytest.approx(0.05)
+    assert best[("t", "cma-es")]["population"] == 250 and best[("t", "cma-es")]["hparams"] == {"sigma": 0.2}
+
+
+def test_improvement_margin_gap_and_efficiency_by_hand():
+    L_init = -0.2
+    # improvements: (L_init - L) / |L_init|
+    assert sm.improvement(L_init, -0.6) == pytest.approx(2.0)
+    assert sm.improvement(L_init, [-0.4, -0.3]) == pytest.approx([1.0, 0.5])
+    assert sm.improvement(2.0, 1.0) == pytest.approx(0.5)
+    # GC-PFO 2.0, next best 1.5: 33.3 % better; PFO 0.84: 58 % worse
+    assert sm.margin(2.0, 1.5) == pytest.approx(1 / 3)
+    assert sm.gap(2.0, 0.84) == pytest.approx(0.58)
+    # sample efficiency: GC-PFO reached -0.6 with B = 100
+    curves = [[(100, -0.1), (400, -0.5), (1600, -0.61), (3200, -0.7)],  # reaches at 1600 -> 16x
+              [(100, -0.2), (800, -0.6), (3200, -0.65)],                 # reaches at 800 (<= target) -> 8x
+              [(100, -0.2), (5000, -0.4)]]                               # never within 50x
+    f = sm.efficiency_factor(curves, -0.6, 100)
+    assert f["factors"] == [16.0, 8.0, None]
+    assert f["median"] == pytest.approx(12.0) and f["reached"] == 2 and f["runs"] == 3
+    assert f["max_factor"] == pytest.approx(50.0)
+    assert sm.evaluations_to_reach([(10, 1.0)], 0.0) is None
+
+
+def test_curve_band_holds_each_curve_after_its_points():
+    e, m, lo, hi = sm.curve_band([[(10, -1.0), (30, -2.0)], [(10, -0.5), (20, -3.0)]])
+    assert e.tolist() == [10, 20, 30]
+    assert m.tolist() == pytest.approx([-0.75, -2.0, -2.5])
+    assert lo.tolist() == [-1.0, -3.0, -3.0] and hi.tolist() == [-0.5, -1.0, -2.0]
+
+
+def test_patterns_on_constructed_regions():
+    rng = np.random.default_rng(0)
+    q = np.linspace(0, 1, 20)
+    rows = [{"quality": qi, "k90_raw": 2 + (i % 3), "ed_raw": 1 + 4 * qi + 0.01 * rng.normal(),
+             "morphology_raw": 0.1 + 0.35 * qi} for i, qi in enumerate(q)]
+    p = sm.patterns(rows, "raw", bins=5)
+    assert p["k90_median"] == 3 and p["k90_min"] == 2 and p["k90_max"] == 4
+    assert p["ed_slope"] == pytest.approx(4.0, abs=0.05)
+    assert p["ed_spearman"] == pytest.approx(1.0)
+    assert p["morph_low"] < 0.2 and p["morph_high"] > 0.4
+
+
+def test_only_names_the_valid_choices():
+    with pytest.raises(ValueError, match="benchmark.*locomotion_84"):
+        pl.parse_only(["benchmarks"], scale("smoke"))
+    with pytest.raises(ValueError, match="smoke, laptop, paper"):
+        scale("huge")
+    parts, tasks = pl.parse_only(["ablation,locomotion_155"], scale("smoke"))
+    assert parts == ("ablation",) and tasks == ("locomotion_155",)
+
+
+def test_paper_grid_is_the_papers():
+    sc = scale("paper")
+    g = pl.grid(sc, "locomotion_84")
+    assert sum(a == "sgd" for a, _, _ in g) == 10 and sum(a == "adam" for a, _, _ in g) == 10
+    lrs = [hp["learning_rate"] for a, hp, _ in g if a == "adam"]
+    assert lrs[-1] / lrs[0] == pytest.approx(1000.0)
+    evo = {(a, hp["sigma"], p) for a, hp, p in g if a in ("cma-es", "ga")}
+    assert len(evo) == 16 and {p for _, _, p in evo} == {50, 250}
+    assert {p for a, _, p in pl.grid(sc, "manipulation_320") if a == "ga"} == {50, 500}
+    assert len(pl.benchmark_cells(sc, "locomotion_84")) == (2 + 20 + 16) * 5
+
+
+# a small study: one task, two parts, so killing and resuming it is cheap
+TINY = dataclasses.replace(scale("smoke"), name="tiny", seeds=(0,), learning_rates=(0.1,), evo_sigmas=(0.3,))
+
+
+def _results(root, cells):
+    return {c.id: load(root, c)["result"] for c in cells}
+
+
+def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
+    only = ["locomotion_84", "benchmark", "efficiency"]
+    straight = run_study(TINY, tmp_path / "a", only=only, progress=False, report=False)
+    assert not straight["failed"]
+    with pytest.raises(KeyboardInterrupt):
+        run_study(TINY, tmp_path / "b", only=only, progress=False, report=False, stop_after=3)
+    parts, tasks = pl.parse_only(only, TINY)
+    first = [c for c in pl.stage1(TINY, parts, tasks) if (cell_dir(tmp_path / "b", c) / "cell.json").exists()]
+    assert len(first) == 3
+    stamps = {c.id: (cell_dir(tmp_path / "b", c) / "cell.json").stat().st_mtime_ns for c in first}
+    resumed = run_study(TINY, tmp_path / "b", only=only, progress=False, report=False)
+    assert sorted(resumed["cells"]) == sorted(straight["cells"])
+    for c in first:  # finished cells were skipped, not redone
+        assert (cell_dir(tmp_path / "b", c) / "cell.json").stat().st_mtime_ns == stamps[c.id]
+    for k, rec in straight["cells"].items():
+        assert resumed["cells"][k]["result"] == rec["result"], k
+    with pytest.raises(ValueError, match="another scale"):
+        run_study("smoke", tmp_path / "b", only=only, progress=False)
+
+
+def test_a_failing_cell_is_recorded_and_the_rest_finish(tmp_path):
+    bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # 5 does not divide GC-PFO's population (16)
+    r = run_study(bad, tmp_path, only=["locomotion_84", "benchmark"], progress=False, report=False)
+    assert r["failed"] and all("multiple of particles" in v["error"] for v in r["failed"].values())
+    assert {json.loads(json.dumps(v["spec"]))["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo"}
+    assert any(rec["spec"]["algo"] == "cma-es" for rec in r["cells"].values())
+    assert json.loads((tmp_path / "failed.json").read_text()).keys() == r["failed"].keys()
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.fixture(scope="module")
+def smoke_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    from codescape.cli import main
+
+    assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
+    out = smoke_study
+    md = (out / "report.md").read_text()
+    assert md.splitlines()[0] == "# Scale: smoke — codescape study report"
+    for fig in ("benchmark", "efficiency", "exploration_tsne", "ablation", "eigenspectrum", "dimensionality",
+                "coupling", "landscape_readings", "gcpfo_diagnostics"):
+        assert (out / "figures" / f"{fig}.png").stat().st_size > 1000, fig
+    for t in ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320"):
+        assert f"| {t} |" in md  # the benchmark and margin tables
+        assert list((out / "cells" / t / "render").rglob("best.gif")), t
+    for heading in ("Headline", "Sample efficiency", "Exploration", "Ablation", "Landscape structure",
+                    "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration"):
+        assert heading in md, heading
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["benchmark"]) == {"locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320"}
+    assert set(s["patterns"]["locomotion_84"]) == {"raw", "unit", "clipped"}
+    assert not json.loads((out / "failed.json").read_text())
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+def test_report_renders_in_headless_chromium(smoke_study):
+    from playwright.sync_api import sync_playwright
+
+    page_file = smoke_study / "report.html"
+    n_figures = (smoke_study / "report.md").read_text().count("![")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=[
+            "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+            "--disable-component-update", "--disable-sync"])
+        page = browser.new_page()
+        page.goto(page_file.as_uri())
+        page.wait_for_load_state("load")
+        imgs = page.eval_on_selector_all(
+            "img", "els => els.map(e => [e.complete, e.naturalWidth, e.getBoundingClientRect().width])")
+        title = page.title()
+        h1 = page.inner_text("h1")
+        browser.close()
+    assert title == "codescape study: smoke" and h1.startswith("Scale: smoke")
+    assert len(imgs) == n_figures and n_figures >= 12
+    assert all(done and nat > 0 and shown > 0 for done, nat, shown in imgs), imgs
