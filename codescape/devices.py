@@ -9,7 +9,28 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
-__all__ = ["BatchedFn", "batch_mesh", "whole_programs_ok"]
+__all__ = ["BatchedFn", "batch_mesh", "whole_programs_ok", "enable_compilation_cache"]
+
+
+def enable_compilation_cache(path=None, min_compile_seconds: float = 1.0) -> str | None:
+    """Keep compiled XLA programs on disk (JAX's persistent compilation cache).
+
+    A manipulation task's value-and-gradient takes 30 s or more to compile on a
+    CPU; with the cache a second process (a resumed study, a rerun) loads it in
+    a fraction of that. The cache key covers the program, the devices and the
+    compiler options, so a hit is the same executable. ``path`` defaults to
+    ``$CODESCAPE_JAX_CACHE`` or ``~/.cache/codescape/jax``;
+    ``CODESCAPE_JAX_CACHE=off`` disables it. Returns the directory (or None).
+    """
+    import os
+    from pathlib import Path
+
+    path = path or os.environ.get("CODESCAPE_JAX_CACHE") or str(Path.home() / ".cache" / "codescape" / "jax")
+    if str(path).lower() in ("off", "none", "0", ""):
+        return None
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_seconds))
+    return str(path)
 
 
 def batch_mesh(devices=None) -> Mesh:

@@ -1,10 +1,20 @@
 """Shared test helpers: tolerances live here, one place per dtype."""
 
 import os
+import tempfile
 
 import jax
 import numpy as np
 import pytest
+
+from codescape.devices import enable_compilation_cache
+
+# One persistent compilation cache per test run, shared by the xdist workers and
+# empty at the start of every run (as on a fresh CI machine): a program that
+# several tests compile (same task configuration, same shapes) compiles once.
+_RUN = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"serial-{os.getpid()}"
+os.environ["CODESCAPE_JAX_CACHE"] = os.path.join(tempfile.gettempdir(), f"codescape-test-jax-cache-{_RUN}")
+enable_compilation_cache()  # the codescape command, run in-process by tests, finds the same directory
 
 #: tolerances per dtype: (rtol, atol)
 TOL = {

@@ -154,18 +154,5 @@ def test_half_turn_reads_as_pi():
     assert np.all(np.abs(np.diff(ro.theta, axis=0)) < 1.0)  # no 2 pi jumps
 
 
-def test_optimisers_analysis_and_rendering_work_unchanged(tmp_path):
-    import codescape as cs
-    from codescape.render import render
-
-    t = tasks.make("manipulation_216", n_envs=2, steps=40, checkpoint_group=0)
-    # the step-by-step loop: both algorithms share the task's one compiled evaluation
-    res = cs.optimize(t, "gc-pfo", budget=200, seed=0, population=100, compiled_loop=False)
-    assert np.isfinite(res.best_loss) and len(res.history) == 2
-    res = cs.optimize(t, "cma-es", budget=200, seed=0, population=100, compiled_loop=False)
-    assert np.isfinite(res.best_loss)
-    rs = cs.analysis.sample_regions(t, n_regions=2, n_samples=12, population=100)
-    assert len(rs.rows) == 2 and rs.eigvals.shape == (2, t.dim)
-    for f in ("m.png", "m.gif"):
-        out = render(t, res.best_x, tmp_path / f, frames=6)
-        assert out.exists() and out.stat().st_size > 1000
+# Optimisers, region sampling and rendering on both manipulation tasks run end to end in the
+# smoke study (tests/test_study.py), which runs every algorithm on every task.

@@ -8,7 +8,6 @@ import dataclasses
 import json
 import math
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,8 +101,9 @@ def test_paper_grid_is_the_papers():
 TINY = dataclasses.replace(scale("smoke"), name="tiny", seeds=(0,), learning_rates=(0.1,), evo_sigmas=(0.3,))
 
 
-def _results(root, cells):
-    return {c.id: load(root, c)["result"] for c in cells}
+def _numbers(result: dict) -> dict:
+    """A cell's result without its timings, as JSON stores it."""
+    return json.loads(json.dumps({k: v for k, v in result.items() if not k.endswith("seconds")}))
 
 
 def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
@@ -121,7 +121,7 @@ def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
     for c in first:  # finished cells were skipped, not redone
         assert (cell_dir(tmp_path / "b", c) / "cell.json").stat().st_mtime_ns == stamps[c.id]
     for k, rec in straight["cells"].items():
-        assert resumed["cells"][k]["result"] == rec["result"], k
+        assert _numbers(resumed["cells"][k]["result"]) == _numbers(rec["result"]), k
     with pytest.raises(ValueError, match="another scale"):
         run_study("smoke", tmp_path / "b", only=only, progress=False)
 

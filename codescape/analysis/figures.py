@@ -24,7 +24,7 @@ import numpy as np
 
 from .regions import RegionSet, region_key, sample_region, slice_2d
 
-__all__ = ["plot_eigenspectrum", "plot_dimensionality", "plot_coupling", "plot_slices", "plot_all", "bin_by_quality"]
+__all__ = ["plot_eigenspectrum", "plot_dimensionality", "plot_coupling", "plot_slices", "plot_all", "bin_by_quality", "region_panels"]
 
 
 def _plt():
@@ -148,7 +148,7 @@ def plot_slices(task, center, panels, out, stem, n: int = 50, span: float = 1.0)
     return _save(fig, Path(out), stem), {k: d[2] for k, d in data.items()}
 
 
-def _region_panels(task, rs: RegionSet, region: int):
+def region_panels(task, rs: RegionSet, region: int):
     """M/C and eigenvector slice panels around one region's mean."""
     cfg = rs.config
     res = sample_region(task, rs.means[region], cfg["n_samples"], cfg["sigma"], region_key(cfg["seed"], region))
@@ -188,7 +188,7 @@ def plot_all(dirs, out, bins: int = 10, grid: int = 50, span: float = 1.0, slice
             cfg = rs.config
             task = tasks.from_record(cfg["task"], cfg["task_config"])
             region = int(np.nanargmax(rs.column("quality")))
-            mc, eig = _region_panels(task, rs, region)
+            mc, eig = region_panels(task, rs, region)
             stem = label.replace(" ", "_").replace("(", "").replace(")", "")
             paths += plot_slices(task, rs.means[region], mc, out, f"slices_mc_{stem}", n=grid)[0]
             paths += plot_slices(task, rs.means[region], eig, out, f"slices_eig_{stem}", n=grid, span=span)[0]

@@ -10,6 +10,15 @@ quality (the negative best loss sampled in it, confirmed: that sample is
 re-evaluated alone in float64, :meth:`~codescape.tasks.Task.confirm`; the
 batch value is kept as ``found_best_loss``).
 
+Long-horizon gradients through chaotic contact dynamics have heavy tails: one
+exploding gradient can set a region's uncentred C alone. Each region therefore
+also records its gradient-norm tail (``grad_norm_tail``: max / median norm;
+``top_trace_share``: the share of tr C carried by its largest gradient) and,
+for each reading of :data:`~codescape.analysis.structure.READINGS` (raw, the
+paper's; unit-normalised; norm-clipped at the region's median), ED, the
+eigenvectors needed for 90 % of the variance (``k90_*``) and the morphology
+contribution (``morphology_*``).
+
 Failed samples (a non-finite loss, or the task's ``worst_loss``) are left out of
 a region's covariance and contributions and counted in ``n_failed``.
 

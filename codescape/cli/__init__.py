@@ -51,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     use_all_cpu_cores()
+    from ..devices import enable_compilation_cache
+
+    enable_compilation_cache()  # $CODESCAPE_JAX_CACHE or ~/.cache/codescape/jax; "off" disables
     args = build_parser().parse_args(argv)
     try:
         return int(args.fn(args) or 0)

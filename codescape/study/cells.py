@@ -233,7 +233,7 @@ def execute(root, cell: Cell) -> dict:
     rec = {"id": cell.id, "spec": cell.spec(), "status": "done", "result": result,
            "seconds": time.perf_counter() - t0, "versions": cio.versions()}
     cio.save_json(d / "cell.json", rec)
-    return rec
+    return cio_normalise(rec)  # as a rerun will read it back
 
 
 def failure_record(cell: Cell, error: BaseException, attempts: int) -> dict:

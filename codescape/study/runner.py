@@ -26,23 +26,43 @@ __all__ = ["run_study", "InProcess", "Progress", "collect"]
 
 
 class Progress:
-    """``cells done / running / left`` and an ETA (from the cost of the cells done so far) on stderr."""
+    """``cells done / running / left`` and an ETA on stderr.
+
+    The ETA divides each task's remaining cost (:meth:`Cell.cost`) by the rate
+    measured on that task's finished cells (seconds per cost unit differ by
+    an order of magnitude between the locomotion and the manipulation physics),
+    falling back to the rate over all tasks for a task with none finished yet.
+    """
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
         self.t0 = time.perf_counter()
-        self.cost_done = 0.0
-        self.n_done = 0
+        self.cost = {}  # task -> (cost done, seconds)
 
-    def show(self, stage: str, done: int, running: list[str], left: int, cost_left: float):
+    def done(self, cell: Cell, seconds: float):
+        c, s = self.cost.get(cell.task, (0.0, 0.0))
+        self.cost[cell.task] = (c + cell.cost(), s + seconds)
+
+    def eta(self, todo: list[Cell]) -> float | None:
+        tot_c = sum(c for c, _ in self.cost.values())
+        tot_s = sum(s for _, s in self.cost.values())
+        if tot_c <= 0:
+            return None
+        out = 0.0
+        for cell in todo:
+            c, s = self.cost.get(cell.task, (0.0, 0.0))
+            out += cell.cost() * (s / c if c > 0 else tot_s / tot_c)
+        return out
+
+    def show(self, stage: str, done: int, running: list[str], todo: list[Cell]):
         if not self.enabled:
             return
         el = time.perf_counter() - self.t0
-        rate = self.cost_done / el if el > 0 and self.cost_done > 0 else None
-        eta = f"{cost_left / rate / 60:.1f} min" if rate else "?"
+        eta = self.eta(todo)
         now = running[0] if running else "-"
-        sys.stderr.write(f"[study {stage}] done {done}, running {len(running)} ({now}), left {left}, "
-                         f"ETA {eta} (this stage), elapsed {el / 60:.1f} min\n")
+        sys.stderr.write(f"[study {stage}] done {done}, running {len(running)} ({now}), left {len(todo)}, "
+                         f"ETA {'?' if eta is None else f'{eta / 60:.1f} min'} (this stage), "
+                         f"elapsed {el / 60:.1f} min\n")
         sys.stderr.flush()
 
 
@@ -74,24 +94,25 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
             todo.append(c)
     if not todo:
         return records
-    cost_left = sum(c.cost() for c in todo)
+    left = list(todo)
     running: list[str] = []
-    started = [0]
+    t_start = [time.perf_counter()]
 
     def on_start(c):
         if budget is not None:
             if budget[0] <= 0:
                 raise KeyboardInterrupt("stopped after the requested number of cells (stop_after)")
             budget[0] -= 1
-        started[0] += 1
+        if c in left:
+            left.remove(c)
         running[:] = [c.id]
-        progress.show(stage, len(records), running, len(todo) - started[0], cost_left)
+        t_start[0] = time.perf_counter()
+        progress.show(stage, len(records), running, left)
 
     for c, rec, fail in executor.run(root, todo, on_start=on_start):
-        cost_left -= c.cost()
         if rec is not None:
             records[c.id] = rec
-            progress.cost_done += c.cost()
+            progress.done(c, time.perf_counter() - t_start[0])
             failed.pop(c.id, None)
         else:
             failed[c.id] = fail
@@ -99,7 +120,7 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
             if progress.enabled:
                 sys.stderr.write(f"[study {stage}] FAILED {c.id}: {fail['error']}\n")
     running.clear()
-    progress.show(stage, len(records), running, 0, 0.0)
+    progress.show(stage, len(records), running, [])
     return records
 
 

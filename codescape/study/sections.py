@@ -1,0 +1,200 @@
+"""The report's longer sections: exploration (t-SNE), landscape structure, the open choices."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import io as cio
+from . import plan as pl
+from . import summarise as sm
+from .cells import cell_dir, is_done, load
+from .document import COLOURS, NAMES, PAPER, best_config_records, panels, plt_, records, rows_of, save
+from .scales import READINGS, TASKS
+
+def tsne(root, sc, sel, figs):
+    from sklearn.manifold import TSNE
+
+    t = sc.exploration_task
+    X, L, A = [], [], []
+    for algo in pl.ALGORITHMS:
+        best = sel.get((t, algo))
+        if best is None:
+            continue
+        cells = [c for c in pl.benchmark_cells(sc, t) if c.algo == algo and c.hparams == best["hparams"]
+                 and c.population == best["population"] and c.seed == sc.seeds[0]]
+        for c in cells:
+            f = cell_dir(root, c) / "explored.npz"
+            if is_done(root, c) and f.exists():
+                z = cio.load_npz(f)
+                X.append(z["X"])
+                L.append(z["loss"])
+                A += [algo] * len(z["loss"])
+    if not X:
+        return None
+    X, L, A = np.concatenate(X), np.concatenate(L), np.asarray(A)
+    perplexity = float(min(30.0, max(2.0, (len(X) - 1) / 3.0)))
+    Y = TSNE(n_components=2, perplexity=perplexity, init="pca", random_state=0).fit_transform(X)
+    plt = plt_()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 5))
+    for algo in dict.fromkeys(A):
+        m = A == algo
+        a1.scatter(Y[m, 0], Y[m, 1], s=5, color=COLOURS.get(algo), label=NAMES.get(algo, algo), alpha=0.6)
+    a1.legend(fontsize=8, markerscale=3)
+    a1.set_title(f"{t}: designs evaluated, by algorithm ({len(X)} points)")
+    Lc = np.clip(L, np.nanpercentile(L, 1), np.nanpercentile(L, 99))
+    s = a2.scatter(Y[:, 0], Y[:, 1], s=5, c=Lc, cmap="viridis_r")
+    fig.colorbar(s, ax=a2, label="loss as evaluated (float32)")
+    a2.set_title("by loss (lower is better)")
+    return save(fig, figs / "exploration_tsne.png")
+
+
+def landscape(doc, root, sc, tasks, figs, summary):
+    from ..analysis import figures as af
+    from ..analysis.regions import RegionSet
+
+    doc.h(2, "Landscape structure (paper: Identifying Landscape Structure, Figs. 2-3)")
+    doc.p(f"Regions along a PFO trajectory ({sc.landscape_regions} per task at this scale; paper 1,000), N samples per "
+          "region with sigma = 0.2. Each pattern is stated as numbers under three readings of the gradients: raw (the "
+          "paper), unit-normalised (every sample weighs the same in C) and norm-clipped (norms above the region's "
+          "median scaled down to it). The tail columns say how much one gradient dominates a region.")
+    dirs, rows, pats, sets_dim = {}, [], {}, {}
+    for c in pl.landscape_cells(sc, tasks):
+        if is_done(root, c):
+            dirs[c.task] = cell_dir(root, c)
+    if not dirs:
+        doc.p("(no landscape cells have finished)")
+        return
+    for t, d in dirs.items():
+        rs = RegionSet.load(d)
+        sets_dim[t] = rs.means.shape[1]
+        tail = rs.column("grad_norm_tail")
+        share = rs.column("top_trace_share")
+        for reading in ("raw", "unit", "clipped"):
+            p = sm.patterns(rs.rows, reading)
+            pats.setdefault(t, {})[reading] = p
+            rows.append([t, reading, f"{p['k90_median']:.3g} ({p['k90_min']:.0f}-{p['k90_max']:.0f}) of {rs.means.shape[1]}",
+                         p["ed_median"], p["ed_slope"], p["ed_spearman"], p["morph_low"], p["morph_high"],
+                         f"{np.nanmedian(tail):.3g} (max {np.nanmax(tail):.3g})" if reading == "raw" else "",
+                         f"{np.nanmedian(share):.2f}" if reading == "raw" else ""])
+    doc.table(["task", "reading", "eigenvectors for 90% (median, range)", "ED median", "ED vs quality slope",
+               "ED vs quality Spearman", "morphology share, lowest-quality bin", "highest-quality bin",
+               "max/median gradient norm (median over regions)", "share of tr C of the largest gradient"], rows)
+    verdict = []
+    for t, by in pats.items():
+        dim = sets_dim[t]
+        for reading, p in by.items():
+            v2 = "holds" if p["ed_spearman"] > 0 else "does not hold"
+            v3 = "holds" if abs(p["morph_high"] - 0.5) < abs(p["morph_low"] - 0.5) else "does not hold"
+            verdict.append([t, reading, f"{p['k90_median']:.3g} of {dim} dimensions",
+                            f"{v2} (Spearman {p['ed_spearman']:+.2f})",
+                            f"{v3} (morphology {p['morph_low']:.2f} -> {p['morph_high']:.2f})"])
+    doc.p("Paper: " + "; ".join(PAPER["patterns"]) + ". Pattern 2 is read as a positive rank correlation of ED with "
+          "quality; pattern 3 as the highest-quality bin closer to a 50/50 morphology/control balance than the lowest.")
+    doc.table(["task", "reading", "pattern 1: median eigenvectors for 90%", "pattern 2", "pattern 3"], verdict)
+    summary["patterns"] = pats
+    sets = {t: RegionSet.load(d) for t, d in dirs.items()}
+    bins = max(2, min(10, sc.landscape_regions // 4))
+    for stem, fn, cap in (("eigenspectrum", af.plot_eigenspectrum, "cumulative explained variance per eigenvector "
+                                                                    "(mean, min-max over regions; raw gradients)"),
+                          ("dimensionality", lambda s, o: af.plot_dimensionality(s, o, bins), "ED vs region quality "
+                                                                                              "(binned; raw gradients)"),
+                          ("coupling", lambda s, o: af.plot_coupling(s, o, bins), "morphology / control contribution vs "
+                                                                                   "region quality (binned; raw)")):
+        paths = fn(sets, figs)
+        png = [p for p in paths if str(p).endswith(".png")]
+        if png:
+            doc.figure(Path(png[0]), f"Landscape: {cap}, {sc.name} scale.")
+    fig, axes = panels(len(sets))
+    for ax, (t, rs) in zip(axes, sets.items()):
+        q = rs.column("quality")
+        for reading, colour in (("raw", "tab:blue"), ("unit", "tab:red"), ("clipped", "tab:green")):
+            ax.scatter(q, rs.column(f"ed_{reading}"), s=8, color=colour, label=reading)
+        ax.set_xlabel("region quality (-best loss, confirmed)")
+        ax.set_ylabel("effective dimensionality")
+        ax.set_yscale("log")
+        ax.set_title(t)
+        ax.legend(fontsize=8)
+    doc.figure(save(fig, figs / "landscape_readings.png"), "ED of every region under each reading of its gradients.")
+    for t, rs in sets.items():
+        region = int(np.nanargmax(rs.column("quality")))
+        from .cells import _make_task
+
+        task = _make_task(t, json.dumps(dict(sc.tasks[t]), sort_keys=True))  # this process's compiled task
+        mc, eig = af.region_panels(task, rs, region)
+        grid = sc.slice_grid
+        paths = af.plot_slices(task, rs.means[region], mc, figs, f"slices_{t}", n=grid)[0]
+        png = [p for p in paths if str(p).endswith(".png")]
+        if png:
+            doc.figure(Path(png[0]), f"{t}: loss slices through the best region along the strongest / weakest "
+                                     f"morphology and control coordinates ({grid} x {grid} grid).")
+
+
+def readings(doc, root, sc, tasks, figs, summary, sel, init):
+    doc.h(2, "The choices the paper leaves open")
+    out = {}
+    for t in sc.readings_tasks:
+        if t not in tasks:
+            continue
+        recs = records(root, pl.readings_cells(sc, t))
+        by: dict = {}
+        for r in recs:
+            s = r["spec"]
+            key = (s["algo"], s["hparams"].get("cov_from", "resampled"), s["hparams"].get("loss_scaling", "raw"),
+                   s["hparams"].get("grad_norm", "raw"))
+            by.setdefault(key, []).append(r["result"]["best_loss"])
+        rows = []
+        for reading in READINGS:
+            c, s_, g = reading
+            vals = [by.get((a, c, s_, g)) for a in ("gc-pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")]
+            pfo = by.get(("pfo", "resampled", s_, "raw"))
+            cells = [f"{np.mean(v):.4g}" if v else "—" for v in vals]
+            diff = (np.mean(vals[0]) - np.mean(pfo)) if vals[0] and pfo else None
+            rows.append([pl.reading_label(reading), *cells, f"{np.mean(pfo):.4g}" if pfo else "—",
+                         f"{diff:+.4g}" if diff is not None else "—"])
+            out.setdefault(t, {})[pl.reading_label(reading)] = {"gc-pfo": vals[0], "pfo": pfo}
+        doc.p(f"{t}: mean confirmed best loss over {len(sc.seeds)} seeds (B = {sc.budget[t]}); PFO under the same loss "
+              "scaling (it has no C). The first row is the literal reading (the benchmark's).")
+        doc.table(["reading", "GC-PFO", "w/o P2", "w/o P3", "PFO", "GC-PFO - PFO (negative: GC-PFO better)"], rows)
+        brow = []
+        sel_obj = pl.Selection([r for r in rows_of(records(root, pl.benchmark_cells(sc, t)))])
+        groups: dict = {}
+        for c in pl.bounds_cells(sc, t, sel_obj):
+            if is_done(root, c):
+                groups.setdefault((c.algo, c.hparams.get("bounds", "clip")), []).append(load(root, c)["result"]["best_loss"])
+        for (algo, bounds), L in groups.items():
+            brow.append([NAMES[algo], bounds, json.dumps(sel_obj.get(t, algo)["hparams"]), f"{np.mean(L):.4g} ± {np.std(L):.2g}"])
+        doc.p("CMA-ES and GA at their selected hyperparameters, told the clipped samples ('clip') or their own "
+              "unclipped samples, evaluated clipped ('evaluate-clipped').")
+        doc.table(["algorithm", "bounds", "hyperparameters", "confirmed best (mean ± std)"], brow)
+    summary["readings"] = out
+    # GC-PFO's diagnostics over iterations (benchmark, literal reading)
+    plt = plt_()
+    cols = ["survivors", "ed", "lam_max", "step_rms", "on_bounds", "diverged"]
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7))
+    any_ = False
+    for t in tasks:
+        best = sel.get((t, "gc-pfo"))
+        if best is None:
+            continue
+        for r in best_config_records(root, sc, t, "gc-pfo", best):
+            h = cio.read_table(root / "cells" / r["id"] / "history.csv")
+            e = [row["evaluations"] for row in h]
+            for ax, col in zip(axes.flat, cols):
+                ax.plot(e, [row[col] for row in h], color=f"C{TASKS.index(t)}", alpha=0.6,
+                        label=t if r["spec"]["seed"] == sc.seeds[0] else None)
+            any_ = True
+    if any_:
+        for ax, col in zip(axes.flat, cols):
+            ax.set_title({"survivors": "distinct survivors per region (mean)", "ed": "ED of C (median over regions)",
+                          "lam_max": "largest normalised eigenvalue (max)", "step_rms": "RMS step length (box units)",
+                          "on_bounds": "fraction of coordinates on the bounds", "diverged": "fraction diverged"}[col],
+                         fontsize=9)
+            ax.set_xlabel("evaluations")
+        axes.flat[0].legend(fontsize=7)
+        doc.figure(save(fig, figs / "gcpfo_diagnostics.png"), "GC-PFO's inner workings over iterations (literal "
+                                                               "reading, benchmark runs, every seed).")
+    else:
+        plt.close(fig)
