@@ -15,7 +15,7 @@ import pytest
 from codescape.study import plan as pl
 from codescape.study import run_study, scale
 from codescape.study import summarise as sm
-from codescape.study.cells import cell_dir, load
+from codescape.study.cells import cell_dir
 
 
 def _row(algo, hp, seed, loss, task="t", pop=10):
@@ -147,6 +147,7 @@ def smoke_study(tmp_path_factory):
     return out
 
 
+@pytest.mark.xdist_group("smoke")
 def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     out = smoke_study
     md = (out / "report.md").read_text()
@@ -166,6 +167,7 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     assert not json.loads((out / "failed.json").read_text())
 
 
+@pytest.mark.xdist_group("smoke")
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
 def test_report_renders_in_headless_chromium(smoke_study):
     from playwright.sync_api import sync_playwright

@@ -13,6 +13,19 @@ def add_parser(p):
     p.add_argument("--only", action="append", default=[], metavar="PART_OR_TASK",
                    help=f"restrict to parts ({', '.join(PARTS)}) and/or tasks ({', '.join(TASKS)}); repeatable or "
                         "comma-separated")
+    p.add_argument("--executor", default="in-process", choices=["in-process", "ray"],
+                   help="where cells run: this process, or a Ray cluster (pip install -e '.[ray]')")
+    p.add_argument("--address", default=None, help="Ray cluster: auto (a running cluster), HOST:PORT, or none to "
+                                                    "start a local one")
+    p.add_argument("--storage", default="stream", choices=["stream", "shared"],
+                   help="Ray: workers send their files back to this process (stream) or write the study directory "
+                        "themselves (shared; every node must mount it at the same path)")
+    p.add_argument("--retries", type=int, default=2, help="Ray: resubmissions of a cell that raised")
+    p.add_argument("--num-cpus", type=float, default=1.0, help="Ray: CPUs per cell")
+    p.add_argument("--num-gpus", type=float, default=0.0, help="Ray: GPUs per cell (below 1: cells share a GPU)")
+    p.add_argument("--memory", type=float, default=None, help="Ray: memory per cell in GiB")
+    p.add_argument("--gpu-memory-fraction", type=float, default=None,
+                   help="Ray: XLA_PYTHON_CLIENT_MEM_FRACTION of GPU cells (set it when cells share a GPU)")
     p.add_argument("--no-report", action="store_true", help="run the cells only")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(fn=run)
@@ -22,7 +35,21 @@ def run(args) -> int:
     from ..study import run_study
 
     out = args.out or f"runs/study-{args.scale}"
-    r = run_study(args.scale, out, only=args.only, progress=not args.quiet, report=not args.no_report)
+    executor = None
+    if args.executor == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise ValueError("--executor ray needs Ray: pip install -e '.[ray]'")
+        from ..study.ray_executor import RayExecutor
+
+        res = {"num_cpus": args.num_cpus, "num_gpus": args.num_gpus}
+        if args.memory:
+            res["memory"] = int(args.memory * 2**30)
+        executor = RayExecutor(address=args.address, storage=args.storage, retries=args.retries, resources=res,
+                               gpu_memory_fraction=args.gpu_memory_fraction)
+    r = run_study(args.scale, out, only=args.only, executor=executor, progress=not args.quiet,
+                  report=not args.no_report)
     n_failed = len(r["failed"])
     print(f"study '{args.scale}': {len(r['cells'])} cells finished, {n_failed} failed; wrote {out}/cells/"
           + (f", {r['report']} and {out}/report.md" if r["report"] else ""))

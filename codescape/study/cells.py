@@ -236,8 +236,8 @@ def execute(root, cell: Cell) -> dict:
     return cio_normalise(rec)  # as a rerun will read it back
 
 
-def failure_record(cell: Cell, error: BaseException, attempts: int) -> dict:
-    """What a failed cell leaves for the report."""
+def failure_record(cell: Cell, error: BaseException, attempts: int, traceback_text: str | None = None) -> dict:
+    """What a failed cell leaves for the report (``traceback_text``: a remote traceback)."""
+    tb = traceback_text or "".join(traceback.format_exception(type(error), error, error.__traceback__))
     return {"id": cell.id, "spec": cell.spec(), "status": "failed", "attempts": int(attempts),
-            "error": f"{type(error).__name__}: {error}",
-            "traceback": "".join(traceback.format_exception(type(error), error, error.__traceback__))}
+            "error": f"{type(error).__name__}: {error}".splitlines()[0], "traceback": tb}

@@ -1,0 +1,185 @@
+"""Run the study's cells as Ray tasks (``pip install -e ".[ray]"``).
+
+Every cell is one Ray task asking for the resources its configuration names
+(:meth:`RayExecutor.resources`: ``num_cpus``, ``num_gpus``, ``memory``, per
+task name or for all). Where its files go (``storage``):
+
+* ``"stream"`` (default): the worker runs the cell in a private temporary
+  directory, seeded with whatever the study directory already holds for that
+  cell (a partial run's checkpoint), and sends every file back with the
+  result; the driver writes them into the study directory, ``cell.json`` last.
+  Nothing has to be shared between the machines, and the driver is the only
+  writer of the study directory, so a worker that dies mid-cell leaves nothing
+  half-written there. The price: a cell whose worker dies restarts from the
+  last state the driver holds (the start, for a cell never returned).
+* ``"shared"``: the worker writes into the study directory itself, which every
+  node must mount at the same path (NFS, a cluster file system); a cell whose
+  worker dies resumes from its last checkpoint.
+
+Failures: a worker process or node that dies is retried by Ray itself
+(``max_retries`` system failures); a cell that raises is resubmitted by the
+driver up to ``retries`` times with exponential backoff, then recorded as
+failed with its error and traceback while the other cells go on.
+
+Devices: a cell asking for GPUs runs in a fresh worker process
+(``max_calls=1``) that sees only the GPUs Ray gave it (``CUDA_VISIBLE_DEVICES``),
+so the evaluation batch is sharded over exactly those; ``gpu_memory_fraction``
+below 1 sets ``XLA_PYTHON_CLIENT_MEM_FRACTION`` so several cells can share a
+GPU (ask for ``num_gpus`` < 1). A CPU cell with ``num_cpus = k > 1`` gets
+``k`` XLA host devices.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from .. import io as cio
+from .cells import Cell, cell_dir, execute, failure_record
+
+__all__ = ["RayExecutor", "run_cell_remote"]
+
+
+def _files(d: Path) -> dict[str, bytes]:
+    return {str(f.relative_to(d)): f.read_bytes() for f in sorted(d.rglob("*")) if f.is_file()}
+
+
+def run_cell_remote(cell: Cell, seed_files: dict[str, bytes] | None, shared_root: str | None):
+    """The Ray task: run ``cell``; return ``(record, files)`` (files None when shared)."""
+    if shared_root is not None:
+        return execute(shared_root, cell), None
+    tmp = Path(tempfile.mkdtemp(prefix="codescape-cell-"))
+    try:
+        d = cell_dir(tmp, cell)
+        for rel, data in (seed_files or {}).items():
+            cio.atomic_write(d / rel, data)
+        rec = execute(tmp, cell)
+        return rec, _files(d)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+class RayExecutor:
+    """Run cells on a Ray cluster.
+
+    Args:
+      address: ``"auto"`` (a running cluster), ``"HOST:PORT"``, or None (start a
+        local one, or use the one ``ray.init`` already connected to).
+      storage: ``"stream"`` or ``"shared"`` (module docstring).
+      retries: resubmissions of a cell that raised (then it is recorded failed).
+      backoff: seconds before the first resubmission, doubling after each.
+      resources: ``{"num_cpus": 1, "num_gpus": 0, "memory": bytes}`` for every
+        cell, or ``{task_name: {...}, "default": {...}}``.
+      gpu_memory_fraction: ``XLA_PYTHON_CLIENT_MEM_FRACTION`` of GPU cells.
+      system_retries: Ray's retries of a cell whose worker died.
+      max_in_flight: cells submitted at once (default twice the cluster's CPUs).
+    """
+
+    name = "ray"
+
+    def __init__(self, address=None, storage: str = "stream", retries: int = 2, backoff: float = 1.0,
+                 resources: dict | None = None, gpu_memory_fraction: float | None = None, system_retries: int = 3,
+                 init_kwargs: dict | None = None, max_in_flight: int | None = None):
+        if storage not in ("stream", "shared"):
+            raise ValueError(f"storage must be 'stream' or 'shared', got {storage!r}")
+        if retries < 0 or backoff < 0:
+            raise ValueError("retries and backoff must be >= 0")
+        self.address, self.storage, self.retries, self.backoff = address, storage, int(retries), float(backoff)
+        self._resources = dict(resources or {})
+        self.gpu_memory_fraction = gpu_memory_fraction
+        self.system_retries = int(system_retries)
+        self.init_kwargs = dict(init_kwargs or {})
+        self.max_in_flight = max_in_flight
+
+    def resources(self, cell: Cell) -> dict:
+        r = self._resources
+        if any(isinstance(v, dict) for v in r.values()):
+            r = {**r.get("default", {}), **r.get(cell.task, {})}
+        out = {"num_cpus": float(r.get("num_cpus", 1)), "num_gpus": float(r.get("num_gpus", 0))}
+        if r.get("memory"):
+            out["memory"] = int(r["memory"])
+        return out
+
+    def _options(self, cell: Cell) -> dict:
+        res = self.resources(cell)
+        env = {}
+        if res["num_gpus"] > 0:
+            if self.gpu_memory_fraction is not None:
+                env["XLA_PYTHON_CLIENT_MEM_FRACTION"] = str(self.gpu_memory_fraction)
+                env["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
+        elif res["num_cpus"] > 1:
+            env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={int(res['num_cpus'])}"
+        cache = os.environ.get("CODESCAPE_JAX_CACHE")
+        if cache:
+            env["CODESCAPE_JAX_CACHE"] = cache
+        opts = {**res, "max_retries": self.system_retries, "retry_exceptions": False}
+        if env:
+            opts["runtime_env"] = {"env_vars": env}
+        if res["num_gpus"] > 0:
+            opts["max_calls"] = 1  # a fresh process per GPU cell: it sees only its GPUs, and frees them after
+        return opts
+
+    def _connect(self):
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(address=self.address, include_dashboard=False, **self.init_kwargs)
+        return ray
+
+    def run(self, root: Path, cells: list[Cell], on_start=None):
+        from collections import deque
+
+        ray = self._connect()
+        root = Path(root)
+        remote = ray.remote(_worker_entry)
+        shared = str(root.resolve()) if self.storage == "shared" else None
+        limit = self.max_in_flight or max(1, 2 * int(ray.cluster_resources().get("CPU", 1)))
+        attempts = {c.id: 0 for c in cells}
+        queue, delayed, pending = deque(cells), [], {}
+        while queue or delayed or pending:
+            now = time.monotonic()
+            for t, c in sorted(delayed, key=lambda x: x[0]):
+                if t <= now:  # a resubmission whose backoff has passed goes first
+                    delayed.remove((t, c))
+                    queue.appendleft(c)
+            while queue and len(pending) < limit:
+                c = queue.popleft()
+                if attempts[c.id] == 0 and on_start is not None:
+                    on_start(c)
+                d = cell_dir(root, c)
+                seed = None if shared else (_files(d) if d.exists() else {})
+                pending[remote.options(**self._options(c)).remote(c, seed, shared)] = c
+            next_t = min((t for t, _ in delayed), default=None)
+            if not pending:
+                time.sleep(max(0.0, next_t - time.monotonic()))
+                continue
+            timeout = None if next_t is None else max(0.0, next_t - time.monotonic())
+            done, _ = ray.wait(list(pending), num_returns=1, timeout=timeout)
+            for ref in done:
+                c = pending.pop(ref)
+                try:
+                    rec, files = ray.get(ref)
+                except Exception as e:  # the cell raised, or its worker died more often than Ray retries
+                    attempts[c.id] += 1
+                    if attempts[c.id] <= self.retries:
+                        delayed.append((time.monotonic() + self.backoff * 2 ** (attempts[c.id] - 1), c))
+                        continue
+                    cause = getattr(e, "cause", None) or e
+                    tb = re.sub(r"\x1b\[[0-9;]*m", "", str(e))  # Ray's remote traceback, without colours
+                    yield c, None, failure_record(c, cause, attempts[c.id], traceback_text=tb)
+                    continue
+                if files is not None:
+                    d = cell_dir(root, c)
+                    for rel, data in files.items():
+                        if rel != "cell.json":
+                            cio.atomic_write(d / rel, data)
+                    cio.atomic_write(d / "cell.json", files["cell.json"])  # last: the cell is finished
+                yield c, rec, None
+
+
+def _worker_entry(cell, seed_files, shared_root):
+    return run_cell_remote(cell, seed_files, shared_root)

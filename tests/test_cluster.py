@@ -1,0 +1,106 @@
+"""The study on a real local Ray cluster (issue 12): the same results as in-process,
+failing cells retried then recorded, a killed worker's cell rerun elsewhere, and a
+killed driver's study resumed without redoing finished cells."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import signal
+import threading
+import time
+
+import pytest
+
+ray = pytest.importorskip("ray")
+psutil = pytest.importorskip("psutil")
+
+from codescape.study import plan as pl  # noqa: E402
+from codescape.study import run_study, scale  # noqa: E402
+from codescape.study.cells import cell_dir  # noqa: E402
+from codescape.study.ray_executor import RayExecutor  # noqa: E402
+
+pytestmark = pytest.mark.xdist_group("ray")
+
+TINY = dataclasses.replace(scale("smoke"), name="tiny", seeds=(0,), learning_rates=(0.1,), evo_sigmas=(0.3,))
+ONLY = ["locomotion_84", "benchmark"]
+
+
+def _numbers(cells: dict) -> dict:
+    """Every cell's result without its timings, as JSON stores it."""
+    return {k: json.loads(json.dumps({n: v for n, v in rec["result"].items() if not n.endswith("seconds")}))
+            for k, rec in cells.items()}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A real Ray head on this machine (two worker CPUs), shut down after the module."""
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("inproc")
+    return _numbers(run_study(TINY, out, only=ONLY, progress=False, report=False)["cells"])
+
+
+@pytest.mark.parametrize("storage", ["stream", "shared"])
+def test_ray_study_equals_in_process_cell_for_cell(cluster, reference, tmp_path, storage):
+    r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(storage=storage), progress=False, report=False)
+    assert not r["failed"]
+    assert _numbers(r["cells"]) == reference
+    for k in reference:  # every file the run directory holds is in the study directory
+        d = tmp_path / "cells" / k
+        assert (d / "cell.json").exists() and (d / "history.csv").exists() or (d / "init.npz").exists()
+
+
+def test_a_raising_cell_is_retried_then_recorded_while_the_rest_finish(cluster, tmp_path):
+    bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # GC-PFO and PFO cells raise
+    ex = RayExecutor(retries=2, backoff=0.05)
+    r = run_study(bad, tmp_path, only=ONLY, executor=ex, progress=False, report=False)
+    assert {v["spec"]["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo"}
+    assert all(v["attempts"] == 3 and "multiple of particles" in v["error"] for v in r["failed"].values())
+    tb = next(iter(r["failed"].values()))["traceback"]
+    assert 'File "' in tb and "in validate" in tb and "\x1b[" not in tb  # the remote traceback, plain
+    assert {rec["spec"]["algo"] for rec in r["cells"].values() if rec["spec"]["kind"] == "optimize"} == {
+        "sgd", "adam", "cma-es", "ga"}
+
+
+def _kill_first_running_cell(flag: dict, stop: threading.Event):
+    while not stop.is_set():
+        for p in psutil.process_iter(["cmdline"]):
+            if "ray::_worker_entry" in " ".join(p.info["cmdline"] or []):
+                p.send_signal(signal.SIGKILL)
+                flag["killed"] = p.pid
+                return
+        time.sleep(0.02)
+
+
+def test_a_killed_worker_s_cell_is_rerun_and_the_study_finishes_the_same(cluster, reference, tmp_path):
+    flag, stop = {}, threading.Event()
+    killer = threading.Thread(target=_kill_first_running_cell, args=(flag, stop))
+    killer.start()
+    try:
+        r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(), progress=False, report=False)
+    finally:
+        stop.set()
+        killer.join()
+    assert flag.get("killed"), "no running cell was found to kill"
+    assert not r["failed"]
+    assert _numbers(r["cells"]) == reference
+
+
+def test_a_killed_driver_s_study_resumes_without_redoing_finished_cells(cluster, reference, tmp_path):
+    with pytest.raises(KeyboardInterrupt):
+        run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(max_in_flight=1), progress=False, report=False,
+                  stop_after=3)
+    parts, tasks = pl.parse_only(ONLY, TINY)
+    done = [c for c in pl.stage1(TINY, parts, tasks) if (cell_dir(tmp_path, c) / "cell.json").exists()]
+    assert len(done) == 3
+    stamps = {c.id: (cell_dir(tmp_path, c) / "cell.json").stat().st_mtime_ns for c in done}
+    r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(), progress=False, report=False)
+    assert _numbers(r["cells"]) == reference
+    for c in done:
+        assert (cell_dir(tmp_path, c) / "cell.json").stat().st_mtime_ns == stamps[c.id]
