@@ -56,6 +56,33 @@ def test_ray_study_equals_in_process_cell_for_cell(cluster, reference, tmp_path,
         assert (d / "cell.json").exists() and (d / "history.csv").exists() or (d / "init.npz").exists()
 
 
+def test_packing_groups_seeds_and_one_numeric_hyperparameter():
+    from codescape.study import packing
+
+    sc = dataclasses.replace(TINY, seeds=(0, 1), learning_rates=(0.01, 0.1, 1.0))
+    cells = pl.benchmark_cells(sc, "locomotion_84")
+    packed = packing.pack(cells, max_runs=4)
+    kinds = [(c.kind, c.algo) for c in packed]
+    # sgd and adam: 3 learning rates x 2 seeds -> packs of 2 values x 2 seeds and 1 x 2
+    assert kinds.count(("pack", "sgd")) == 2 and kinds.count(("pack", "adam")) == 2
+    assert sum(len(packing.members(c)) if c.kind == "pack" else 1 for c in packed) == len(cells)
+    ids = {m.id for c in packed if c.kind == "pack" for m in packing.members(c)} | {
+        c.id for c in packed if c.kind != "pack"}
+    assert ids == {c.id for c in cells}  # the members are exactly the cells they replace
+    assert all(len(packing.members(c)) <= 4 for c in packed if c.kind == "pack")
+    assert packing.pack(cells, max_runs=1) == cells
+
+
+def test_a_packed_study_is_the_same_in_process_and_on_ray(cluster, tmp_path):
+    sc = dataclasses.replace(TINY, name="tiny-pack", learning_rates=(0.01, 0.1))  # SGD and Adam pack 2 runs each
+    a = run_study(sc, tmp_path / "a", only=ONLY, progress=False, report=False, pack=4)
+    b = run_study(sc, tmp_path / "b", only=ONLY, executor=RayExecutor(), progress=False, report=False, pack=4)
+    assert not a["failed"] and not b["failed"]
+    assert _numbers(a["cells"]) == _numbers(b["cells"])
+    packed = [rec for rec in a["cells"].values() if "packed_in" in rec]
+    assert packed, "nothing was packed"
+
+
 def test_a_raising_cell_is_retried_then_recorded_while_the_rest_finish(cluster, tmp_path):
     bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # GC-PFO and PFO cells raise
     ex = RayExecutor(retries=2, backoff=0.05)

@@ -26,6 +26,9 @@ def add_parser(p):
     p.add_argument("--memory", type=float, default=None, help="Ray: memory per cell in GiB")
     p.add_argument("--gpu-memory-fraction", type=float, default=None,
                    help="Ray: XLA_PYTHON_CLIENT_MEM_FRACTION of GPU cells (set it when cells share a GPU)")
+    p.add_argument("--pack", type=int, default=0, metavar="N",
+                   help="run up to N runs that differ only in seed and one numeric hyperparameter as one "
+                        "optimize_many program (fills a GPU; 0: every run alone)")
     p.add_argument("--no-report", action="store_true", help="run the cells only")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(fn=run)
@@ -49,7 +52,7 @@ def run(args) -> int:
         executor = RayExecutor(address=args.address, storage=args.storage, retries=args.retries, resources=res,
                                gpu_memory_fraction=args.gpu_memory_fraction)
     r = run_study(args.scale, out, only=args.only, executor=executor, progress=not args.quiet,
-                  report=not args.no_report)
+                  report=not args.no_report, pack=args.pack)
     n_failed = len(r["failed"])
     print(f"study '{args.scale}': {len(r['cells'])} cells finished, {n_failed} failed; wrote {out}/cells/"
           + (f", {r['report']} and {out}/report.md" if r["report"] else ""))

@@ -35,7 +35,7 @@ from .. import io as cio
 
 __all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "KINDS"]
 
-KINDS = ("optimize", "init", "landscape", "render")
+KINDS = ("optimize", "init", "landscape", "render", "pack")
 
 
 def _hp_text(hp: dict) -> str:
@@ -72,6 +72,10 @@ class Cell:
     @property
     def id(self) -> str:
         """``<task>/<kind or algo>/<settings>/seed<k>``, a relative path."""
+        if self.kind == "pack":
+            from .packing import pack_id
+
+            return pack_id(self)
         if self.kind == "optimize":
             parts = [self.algo, _hp_text(self.hparams), f"pop{self.population}-B{self.budget}"
                      + ("-restarts" if self.restarts else "") + (f"-keep{self.keep}" if self.keep else "")
@@ -96,6 +100,10 @@ class Cell:
             return self.budget * steps * grad
         if self.kind == "landscape":
             return 3.0 * self.extra["regions"] * self.extra["samples"] * steps
+        if self.kind == "pack":
+            from .packing import members
+
+            return sum(m.cost() for m in members(self))
         return 20.0 * steps
 
 
@@ -116,7 +124,7 @@ def load(root, cell: Cell) -> dict:
     return cio.load_json(cell_dir(root, cell) / "cell.json")
 
 
-def _task(cell: Cell):
+def task_of(cell: Cell):
     """The cell's task, one object per configuration in this process, so its
     compiled programs are shared by every cell that uses it."""
     return _make_task(cell.task, json.dumps(cell.task_config, sort_keys=True))
@@ -132,7 +140,7 @@ def _make_task(name: str, config: str):
 def _optimize(cell: Cell, d: Path, root: Path) -> dict:
     from ..optim import optimize
 
-    task = _task(cell)
+    task = task_of(cell)
     kept: dict[int, tuple] = {}
     explored = d / "explored.npz"
     if cell.keep and explored.exists():
@@ -154,6 +162,11 @@ def _optimize(cell: Cell, d: Path, root: Path) -> dict:
                    confirm_points=cell.confirm_points, compiled_loop=False, **cell.hparams)
     if cell.keep:
         _save_explored(explored, kept)
+    return result_of(res)
+
+
+def result_of(res) -> dict:
+    """What a finished optimisation cell records of its :class:`~codescape.optim.Result`."""
     h = res.history
     curve = [(int(r["evaluations"]), float(r["confirmed_best_loss"])) for r in h if np.isfinite(r["confirmed_best_loss"])]
     return {
@@ -179,7 +192,7 @@ def _save_explored(path: Path, kept: dict):
 def _init(cell: Cell, d: Path, root: Path) -> dict:
     import jax
 
-    task = _task(cell)
+    task = task_of(cell)
     n = int(cell.extra["designs"])
     X = np.asarray(jax.random.uniform(jax.random.PRNGKey(cell.seed), (n, task.dim), minval=-0.5, maxval=0.5))
     L = task.confirm(X)
@@ -192,7 +205,7 @@ def _init(cell: Cell, d: Path, root: Path) -> dict:
 def _landscape(cell: Cell, d: Path, root: Path) -> dict:
     from ..analysis import sample_regions
 
-    task = _task(cell)
+    task = task_of(cell)
     rs = sample_regions(task, n_regions=int(cell.extra["regions"]), n_samples=int(cell.extra["samples"]),
                         seed=cell.seed, out=d, population=cell.population,
                         pfo_hparams={"particles": int(cell.extra["particles"]), "sigma": float(cell.extra["sigma"])})
@@ -202,7 +215,7 @@ def _landscape(cell: Cell, d: Path, root: Path) -> dict:
 def _render(cell: Cell, d: Path, root: Path) -> dict:
     from ..render import render
 
-    task = _task(cell)
+    task = task_of(cell)
     z = cio.load_npz(Path(root) / cell.extra["design"])
     x = np.asarray(z["x"], np.float64)
     frames = int(cell.extra.get("frames", 120))
@@ -212,7 +225,13 @@ def _render(cell: Cell, d: Path, root: Path) -> dict:
             "source": cell.extra["design"]}
 
 
-_RUN = {"optimize": _optimize, "init": _init, "landscape": _landscape, "render": _render}
+def _pack(cell: Cell, d: Path, root: Path) -> dict:
+    from .packing import run_pack
+
+    return run_pack(cell, d, root)
+
+
+_RUN = {"optimize": _optimize, "init": _init, "landscape": _landscape, "render": _render, "pack": _pack}
 
 
 def execute(root, cell: Cell) -> dict:

@@ -44,21 +44,24 @@ from .cells import Cell, cell_dir, execute, failure_record
 __all__ = ["RayExecutor", "run_cell_remote"]
 
 
-def _files(d: Path) -> dict[str, bytes]:
-    return {str(f.relative_to(d)): f.read_bytes() for f in sorted(d.rglob("*")) if f.is_file()}
+def _files(root: Path, d: Path) -> dict[str, bytes]:
+    """Every file under ``d``, keyed by its path relative to the study root."""
+    return {str(f.relative_to(root)): f.read_bytes() for f in sorted(d.rglob("*")) if f.is_file()}
 
 
 def run_cell_remote(cell: Cell, seed_files: dict[str, bytes] | None, shared_root: str | None):
-    """The Ray task: run ``cell``; return ``(record, files)`` (files None when shared)."""
+    """The Ray task: run ``cell``; return ``(record, files)`` (files None when shared).
+
+    Streamed files are keyed relative to the study root: a cell's own directory,
+    and for a pack its members' directories too."""
     if shared_root is not None:
         return execute(shared_root, cell), None
     tmp = Path(tempfile.mkdtemp(prefix="codescape-cell-"))
     try:
-        d = cell_dir(tmp, cell)
         for rel, data in (seed_files or {}).items():
-            cio.atomic_write(d / rel, data)
+            cio.atomic_write(tmp / rel, data)
         rec = execute(tmp, cell)
-        return rec, _files(d)
+        return rec, _files(tmp, tmp / "cells")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -151,7 +154,7 @@ class RayExecutor:
                 if attempts[c.id] == 0 and on_start is not None:
                     on_start(c)
                 d = cell_dir(root, c)
-                seed = None if shared else (_files(d) if d.exists() else {})
+                seed = None if shared or c.kind == "pack" else (_files(root, d) if d.exists() else {})
                 pending[remote.options(**self._options(c)).remote(c, seed, shared)] = c
             next_t = min((t for t, _ in delayed), default=None)
             if not pending:
@@ -173,13 +176,18 @@ class RayExecutor:
                     yield c, None, failure_record(c, cause, attempts[c.id], traceback_text=tb)
                     continue
                 if files is not None:
-                    d = cell_dir(root, c)
+                    own = f"cells/{c.id}/cell.json"
+                    marks = [r for r in files if Path(r).name == "cell.json" and r != own] + [own]
                     for rel, data in files.items():
-                        if rel != "cell.json":
-                            cio.atomic_write(d / rel, data)
-                    cio.atomic_write(d / "cell.json", files["cell.json"])  # last: the cell is finished
+                        if Path(rel).name != "cell.json":
+                            cio.atomic_write(root / rel, data)
+                    for rel in marks:  # last (a pack's own after its members'): the cells are finished
+                        cio.atomic_write(root / rel, files[rel])
                 yield c, rec, None
 
 
 def _worker_entry(cell, seed_files, shared_root):
+    from ..devices import enable_compilation_cache
+
+    enable_compilation_cache()  # $CODESCAPE_JAX_CACHE (passed on by the driver) or ~/.cache/codescape/jax
     return run_cell_remote(cell, seed_files, shared_root)

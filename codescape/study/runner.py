@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 from .. import io as cio
+from . import packing
 from . import plan as pl
 from .cells import Cell, execute, failure_record, is_done, load
 from .scales import Scale, scale as get_scale
@@ -84,7 +85,7 @@ class InProcess:
 
 
 def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Progress, failed: dict,
-               budget: list | None) -> dict:
+               budget: list | None, pack: int = 0) -> dict:
     records = {}
     todo = []
     for c in cells:
@@ -94,6 +95,8 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
             todo.append(c)
     if not todo:
         return records
+    if pack:
+        todo = packing.pack(todo, pack)
     left = list(todo)
     running: list[str] = []
     t_start = [time.perf_counter()]
@@ -112,6 +115,9 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
     for c, rec, fail in executor.run(root, todo, on_start=on_start):
         if rec is not None:
             records[c.id] = rec
+            if c.kind == "pack":  # its members are finished cells of their own
+                records.pop(c.id)
+                records.update({m.id: load(root, m) for m in packing.members(c)})
             progress.done(c, time.perf_counter() - t_start[0])
             failed.pop(c.id, None)
         else:
@@ -142,7 +148,7 @@ def benchmark_rows(records: list[dict]) -> list[dict]:
 
 
 def run_study(scale="smoke", out="study", only=None, executor=None, progress: bool = True,
-              stop_after: int | None = None, report: bool = True) -> dict:
+              stop_after: int | None = None, report: bool = True, pack: int = 0) -> dict:
     """Run the study at ``scale`` into ``out`` and write its report.
 
     Args:
@@ -155,6 +161,10 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
       stop_after: start at most this many cells, then raise KeyboardInterrupt
         (tests of resumption: a kill between cells).
       report: write ``report.html`` at the end.
+      pack: run up to this many cells that differ only in seed and one numeric
+        hyperparameter as one ``optimize_many`` program (:mod:`.packing`);
+        0 (default) runs every cell alone. Packed runs equal lone runs up to
+        float32 batch effects, so a study packs the same way on every executor.
 
     Returns:
       ``{"dir", "cells", "failed", "report"}``.
@@ -168,20 +178,20 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
     if old is not None and cio.load_json(root / "study.json")["scale"] != _normal(sc.record()):
         raise ValueError(f"{root} holds a study at another scale ({old['scale']['name']}); use another --out")
     root.mkdir(parents=True, exist_ok=True)
-    cio.save_json(root / "study.json", {**record, "executor": executor.name,
+    cio.save_json(root / "study.json", {**record, "executor": executor.name, "pack": int(pack),
                                         "only": {"parts": list(parts), "tasks": list(tasks)}})
     failed = cio.load_json(root / "failed.json") if (root / "failed.json").exists() else {}
     prog = Progress(progress)
     budget = [int(stop_after)] if stop_after is not None else None
 
     s1 = pl.stage1(sc, parts, tasks)
-    r1 = _run_stage(root, "1/3", s1, executor, prog, failed, budget)
+    r1 = _run_stage(root, "1/3", s1, executor, prog, failed, budget, pack)
     sel = pl.Selection([row for row in benchmark_rows(list(r1.values()))
                         if row["id"] in {c.id for t in tasks for c in pl.benchmark_cells(sc, t)}])
     s2 = pl.stage2(sc, parts, tasks, sel)
-    r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget)
+    r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget, pack)
     s3 = pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
-    r3 = _run_stage(root, "3/3", s3, executor, prog, failed, budget)
+    r3 = _run_stage(root, "3/3", s3, executor, prog, failed, budget, pack)
     cio.save_json(root / "failed.json", failed)
     path = None
     if report:
