@@ -72,11 +72,11 @@ class Doc:
         self.figures: list[str] = []
 
     def h(self, level: int, text: str):
-        self.md.append(f"{'#' * level} {text}\n")
+        self.md.append(f"{'#' * level} {text}\n\n")
         self.html.append(f"<h{level}>{html.escape(text)}</h{level}>")
 
     def p(self, text: str):
-        self.md.append(text + "\n")
+        self.md.append(text + "\n\n")
         self.html.append(f"<p>{html.escape(text)}</p>")
 
     def table(self, header: list[str], rows: list[list]):
@@ -85,7 +85,7 @@ class Doc:
             return
         cells = [[fmt(c) if not isinstance(c, str) else c for c in r] for r in rows]
         self.md.append("| " + " | ".join(header) + " |\n| " + " | ".join("---" for _ in header) + " |\n"
-                       + "".join("| " + " | ".join(r) + " |\n" for r in cells))
+                       + "".join("| " + " | ".join(r) + " |\n" for r in cells) + "\n")
         self.html.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>"
                          + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in cells)
                          + "</table>")
@@ -93,14 +93,14 @@ class Doc:
     def figure(self, path: Path, caption: str):
         rel = os.path.relpath(path, self.root)
         self.figures.append(rel)
-        self.md.append(f"![{caption}]({rel})\n\n*{caption}*\n")
+        self.md.append(f"![{caption}]({rel})\n\n*{caption}*\n\n")
         mime = "image/gif" if path.suffix == ".gif" else "image/png"
         data = base64.b64encode(path.read_bytes()).decode()
         self.html.append(f'<figure><img class="fig" alt="{html.escape(caption)}" src="data:{mime};base64,{data}">'
                          f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
     def pre(self, text: str):
-        self.md.append("```\n" + text + "\n```\n")
+        self.md.append("```\n" + text + "\n```\n\n")
         self.html.append(f"<pre>{html.escape(text)}</pre>")
 
 

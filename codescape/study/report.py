@@ -56,6 +56,7 @@ def write_report(root) -> Path:
           + f"; seeds {list(sc.seeds)}; SGD/Adam learning rates {[float(f'{v:.3g}') for v in sc.learning_rates]}; "
           f"CMA-ES/GA sigma {list(sc.evo_sigmas)} x populations {dict((t, list(sc.evo_populations[t])) for t in tasks)}; "
           f"GC-PFO/PFO {sc.particles} particles per region, sigma {sc.sigma}.")
+    _time_table(doc, root, sc, parts, tasks, summary)
 
     # ---------------------------------------------------------------- benchmark
     init = {}
@@ -247,6 +248,26 @@ def _tuplify(sc: Scale) -> Scale:
 
     ev = {k: tuple(v) for k, v in sc.evo_populations.items()}
     return dataclasses.replace(sc, evo_populations=ev)
+
+
+def _time_table(doc, root, sc, parts, tasks, summary):
+    """Compute minutes per task: the optimisation runs of stage 1, the landscape, stage 2, the rest."""
+    from .runner import best_designs
+
+    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark_cells(sc, t)))])
+    groups = {"runs (benchmark, ablation, readings)": [c for c in pl.stage1(sc, parts, tasks) if c.kind == "optimize"],
+              "landscape": [c for c in pl.stage1(sc, parts, tasks) if c.kind == "landscape"],
+              "efficiency and bounds": pl.stage2(sc, parts, tasks, sel),
+              "L_init and renderings": [c for c in pl.stage1(sc, parts, tasks) if c.kind == "init"]
+              + pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))}
+    rows, out = [], {}
+    for t in tasks:
+        mins = {g: sum(load(root, c)["seconds"] for c in cs if c.task == t and is_done(root, c)) / 60
+                for g, cs in groups.items()}
+        out[t] = mins
+        rows.append([t, *[f"{v:.1f}" for v in mins.values()], f"{sum(mins.values()):.1f}"])
+    summary["minutes"] = out
+    doc.table(["task (compute minutes)", *groups, "total"], rows)
 
 
 def _all_cells(sc, parts, tasks, root):
