@@ -65,3 +65,13 @@ def run_python(code: str, devices: int = 1, timeout: int = 600) -> str:
     if r.returncode != 0:
         raise AssertionError(f"subprocess failed:\n{r.stdout}\n{r.stderr}")
     return r.stdout
+
+
+def pytest_collection_modifyitems(config, items):
+    """Longest first: the smoke study's and the Ray cluster's groups lead, so that on
+    two workers neither ends up as the tail of the run."""
+    def rank(item):
+        m = item.get_closest_marker("xdist_group")
+        return {"smoke": 0, "ray": 1}.get(m.args[0] if m and m.args else None, 2)
+
+    items.sort(key=rank)

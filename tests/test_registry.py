@@ -42,7 +42,7 @@ def test_dims_groups_and_metadata(name):
 @pytest.mark.parametrize("name", tasks.names())
 def test_finite_losses_and_gradients_and_batch_equals_loop(name, rng):
     t = small(name)
-    X = jnp.asarray(rng.uniform(-1, 1, (3, t.dim)), jnp.float32)
+    X = jnp.asarray(rng.uniform(-1, 1, (16, t.dim)), jnp.float32)  # the smoke study's batch: one compilation
     L, G = t.batch_value_and_grad(X)
     assert np.all(np.isfinite(np.asarray(L))) and np.all(np.isfinite(np.asarray(G)))
     assert np.any(np.asarray(G) != 0)

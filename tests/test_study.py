@@ -123,7 +123,7 @@ def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
     for k, rec in straight["cells"].items():
         assert _numbers(resumed["cells"][k]["result"]) == _numbers(rec["result"]), k
     with pytest.raises(ValueError, match="another scale"):
-        run_study("smoke", tmp_path / "b", only=only, progress=False)
+        run_study("laptop", tmp_path / "b", only=only, progress=False)
 
 
 def test_a_failing_cell_is_recorded_and_the_rest_finish(tmp_path):

@@ -92,7 +92,8 @@ def write_report(root) -> Path:
                 found = float(np.mean([r["result"]["found_best_loss"] for r in recs]))
                 imp = float(np.mean(sm.improvement(Li, best["losses"])))
                 imps[algo] = imp
-                rows.append([t, NAMES[algo], json.dumps(best["hparams"]), best["population"],
+                edge = _grid_edge(sc, algo, best["hparams"])
+                rows.append([t, NAMES[algo], json.dumps(best["hparams"]) + edge, best["population"],
                              f"{best['mean']:.4g} ± {best['std']:.2g}", found, pct(imp)])
             plot_curves(ax, groups, f"{t} (B = {sc.budget[t]}, {len(sc.seeds)} seeds; band: min-max)")
             bench[t] = {"L_init": Li, "improvement": imps, "selection": {a: sel[(t, a)] for a in groups}}
@@ -197,6 +198,10 @@ def write_report(root) -> Path:
         doc.table(["variant", "confirmed best (mean ± std)", "improvement", "gap to GC-PFO (ours)", "gap (paper)"], rows)
         fig, axes = panels(1)
         plot_curves(axes[0], by, f"{t} (B = {sc.ablation_budget or sc.budget[t]}, {len(sc.seeds)} seeds)")
+        iters = (sc.ablation_budget or sc.budget[t]) // (sc.population.get(t) or 500)
+        if iters <= 20:
+            doc.p(f"Note: these runs have {iters} iterations; w/o P3 restricts the steps only from iteration 20 on "
+                  "(the paper's rule), so at this scale it equals GC-PFO.")
         doc.figure(save(fig, figs / "ablation.png"), "Ablation: confirmed best loss vs evaluations (mean, band min-max).")
         summary["ablation_gap"] = gaps
 
@@ -248,6 +253,16 @@ def _tuplify(sc: Scale) -> Scale:
 
     ev = {k: tuple(v) for k, v in sc.evo_populations.items()}
     return dataclasses.replace(sc, evo_populations=ev)
+
+
+def _grid_edge(sc, algo, hp) -> str:
+    """' (edge of the grid)' when the selected value is the grid's smallest or largest."""
+    grid = {"sgd": ("learning_rate", sc.learning_rates), "adam": ("learning_rate", sc.learning_rates),
+            "cma-es": ("sigma", sc.evo_sigmas), "ga": ("sigma", sc.evo_sigmas)}.get(algo)
+    if grid is None or len(grid[1]) < 2 or grid[0] not in hp:
+        return ""
+    v = hp[grid[0]]
+    return " (edge of the grid)" if v in (min(grid[1]), max(grid[1])) else ""
 
 
 def _time_table(doc, root, sc, parts, tasks, summary):

@@ -175,9 +175,14 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
     executor = executor or InProcess()
     record = {"scale": sc.record(), "versions": cio.versions()}
     old = cio.load_json(root / "study.json") if (root / "study.json").exists() else None
-    if old is not None and cio.load_json(root / "study.json")["scale"] != _normal(sc.record()):
+    if old is not None and old["scale"]["name"] != sc.name:
         raise ValueError(f"{root} holds a study at another scale ({old['scale']['name']}); use another --out")
+    # the same scale with changed sizes reuses every cell that is still part of it (cells are named by
+    # what they compute), runs the new ones, and reports the current plan only
+    changed = old is not None and old["scale"] != _normal(sc.record())
     root.mkdir(parents=True, exist_ok=True)
+    if changed:
+        record["changed_from"] = old.get("changed_from", []) + [old["scale"]]
     cio.save_json(root / "study.json", {**record, "executor": executor.name, "pack": int(pack),
                                         "only": {"parts": list(parts), "tasks": list(tasks)}})
     failed = cio.load_json(root / "failed.json") if (root / "failed.json").exists() else {}

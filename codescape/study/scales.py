@@ -115,7 +115,7 @@ LAPTOP = Scale(
     efficiency_factor=10,
     efficiency_seeds=(0,),
     exploration_keep=8,
-    ablation_budget=5_000,
+    ablation_budget=10_000,  # 40 iterations: w/o P3 restricts steps from iteration 20 on (paper)
     landscape_regions=40,
     landscape_samples={"locomotion_84": 100, "locomotion_155": 100, "manipulation_216": 50, "manipulation_320": 50},
     init_designs=16,
@@ -124,16 +124,17 @@ LAPTOP = Scale(
 
 SMOKE = Scale(
     name="smoke",
+    # the tasks' own small configurations (TaskInfo.small), which the registry tests use too
     tasks={
-        "locomotion_84": {"steps": 60},
-        "locomotion_155": {"steps": 60},
-        "manipulation_216": {"steps": 20, "n_envs": 1},
-        "manipulation_320": {"steps": 20, "n_envs": 1},
+        "locomotion_84": {"steps": 100},
+        "locomotion_155": {"steps": 100},
+        "manipulation_216": {"steps": 60, "n_envs": 2},
+        "manipulation_320": {"steps": 60, "n_envs": 2},
     },
     budget=_per_task(48),
     population=_per_task(16),
     particles=8,
-    seeds=(0, 1),
+    seeds=(0,),
     learning_rates=(0.01, 0.1),
     evo_sigmas=(0.2, 0.4),
     evo_populations=_per_task((16,)),  # one batch shape for every algorithm: one compilation per task

@@ -155,8 +155,11 @@ def readings(doc, root, sc, tasks, figs, summary, sel, init):
             rows.append([pl.reading_label(reading), *cells, f"{np.mean(pfo):.4g}" if pfo else "—",
                          f"{diff:+.4g}" if diff is not None else "—"])
             out.setdefault(t, {})[pl.reading_label(reading)] = {"gc-pfo": vals[0], "pfo": pfo}
-        doc.p(f"{t}: mean confirmed best loss over {len(sc.seeds)} seeds (B = {sc.budget[t]}); PFO under the same loss "
-              "scaling (it has no C). The first row is the literal reading (the benchmark's).")
+        iters = sc.budget[t] // (sc.population.get(t) or 500)
+        doc.p(f"{t}: mean confirmed best loss over {len(sc.seeds)} seeds (B = {sc.budget[t]}, {iters} iterations); PFO "
+              "under the same loss scaling (it has no C). The first row is the literal reading (the benchmark's)."
+              + (" w/o P3 restricts steps only from iteration 20 on (the paper's rule), so here it equals GC-PFO."
+                 if iters <= 20 else ""))
         doc.table(["reading", "GC-PFO", "w/o P2", "w/o P3", "PFO", "GC-PFO - PFO (negative: GC-PFO better)"], rows)
         brow = []
         sel_obj = pl.Selection([r for r in rows_of(records(root, pl.benchmark_cells(sc, t)))])
