@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import io as cio
+from ..runs import normalise
 
 __all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "KINDS"]
 
@@ -88,7 +89,7 @@ class Cell:
         return "/".join([self.task, *parts, f"seed{self.seed}"]).replace(" ", "")
 
     def spec(self) -> dict:
-        return cio_normalise(asdict(self))
+        return normalise(asdict(self))
 
     def cost(self) -> float:
         """A relative cost estimate (for the ETA): evaluations x horizon x (3 with gradients)."""
@@ -105,10 +106,6 @@ class Cell:
 
             return sum(m.cost() for m in members(self))
         return 20.0 * steps
-
-
-def cio_normalise(obj):
-    return json.loads(json.dumps(obj, default=cio.jsonable))
 
 
 def cell_dir(root, cell: Cell) -> Path:
@@ -252,7 +249,7 @@ def execute(root, cell: Cell) -> dict:
     rec = {"id": cell.id, "spec": cell.spec(), "status": "done", "result": result,
            "seconds": time.perf_counter() - t0, "versions": cio.versions()}
     cio.save_json(d / "cell.json", rec)
-    return cio_normalise(rec)  # as a rerun will read it back
+    return normalise(rec)  # as a rerun will read it back
 
 
 def failure_record(cell: Cell, error: BaseException, attempts: int, traceback_text: str | None = None) -> dict:

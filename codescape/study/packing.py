@@ -23,7 +23,7 @@ import shutil
 from pathlib import Path
 
 from .. import io as cio
-from .cells import Cell, cell_dir, cio_normalise
+from .cells import Cell, cell_dir
 
 __all__ = ["pack", "members", "run_pack"]
 
@@ -100,7 +100,7 @@ def members(c: Cell) -> list[Cell]:
 
 
 def pack_id(c: Cell) -> str:
-    h = hashlib.sha1(json.dumps(cio_normalise(c.spec()), sort_keys=True).encode()).hexdigest()[:12]
+    h = hashlib.sha1(json.dumps(c.spec(), sort_keys=True).encode()).hexdigest()[:12]
     return f"{c.task}/pack/{c.algo}-{h}/seed0"
 
 

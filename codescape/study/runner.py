@@ -18,12 +18,13 @@ import time
 from pathlib import Path
 
 from .. import io as cio
+from ..runs import normalise
 from . import packing
 from . import plan as pl
 from .cells import Cell, execute, failure_record, is_done, load
 from .scales import Scale, scale as get_scale
 
-__all__ = ["run_study", "InProcess", "Progress", "collect"]
+__all__ = ["run_study", "InProcess", "Progress"]
 
 
 class Progress:
@@ -130,11 +131,6 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
     return records
 
 
-def collect(root: Path, cells: list[Cell]) -> list[dict]:
-    """The finished records of ``cells`` (unfinished ones left out)."""
-    return [load(root, c) for c in cells if is_done(root, c)]
-
-
 def benchmark_rows(records: list[dict]) -> list[dict]:
     """Flat rows (task, algo, hparams, population, seed, best_loss) of optimize records."""
     rows = []
@@ -179,7 +175,7 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
         raise ValueError(f"{root} holds a study at another scale ({old['scale']['name']}); use another --out")
     # the same scale with changed sizes reuses every cell that is still part of it (cells are named by
     # what they compute), runs the new ones, and reports the current plan only
-    changed = old is not None and old["scale"] != _normal(sc.record())
+    changed = old is not None and old["scale"] != normalise(sc.record())
     root.mkdir(parents=True, exist_ok=True)
     if changed:
         record["changed_from"] = old.get("changed_from", []) + [old["scale"]]
@@ -204,12 +200,6 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
 
         path = write_report(root)
     return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed, "report": path}
-
-
-def _normal(obj):
-    from .cells import cio_normalise
-
-    return cio_normalise(obj)
 
 
 def best_designs(root: Path, sc: Scale, tasks) -> dict:
