@@ -7,7 +7,11 @@ contact against the other finger's surface, wall friction, damping after the upd
 Manipulation_216's curvature range). The locomotion entries then stayed bit-identical
 except for one earlier intended change: the box clip passes the one-sided derivative
 at exactly +-1 (``tasks.space.clip_to_box``), so gradient entries of coordinates on a
-bound are twice what ``jnp.clip`` gave.
+bound are twice what ``jnp.clip`` gave. Rewritten when the PBD engine's spring forces
+and buckling projection moved from index gathers and scatter-adds to shifted rung rows
+(``pbd.spring_forces``) and manipulation's reverse mode stored every step
+(``checkpoint_every=1``): against the previous reference, float64 agreed to 1e-14
+relative (losses and gradients of both tasks), float32 to 2e-4; locomotion unchanged.
 
 With the jax version the reference was made with, they must be bit-identical; with
 another version (other compiled kernels), equal to float round-off over the short

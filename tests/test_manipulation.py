@@ -156,3 +156,50 @@ def test_half_turn_reads_as_pi():
 
 # Optimisers, region sampling and rendering on both manipulation tasks run end to end in the
 # smoke study (tests/test_study.py), which runs every algorithm on every task.
+
+
+def _reference_springs(lad, k, target, x):
+    """Spring forces by explicit endpoint indices and a scatter-add (the textbook form)."""
+    a, b = lad.sim_endpoints()
+    d = x[a] - x[b]
+    length = jnp.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2) + 1e-6
+    f = (k * (length - target) / length)[:, None] * d
+    return jax.ops.segment_sum(jnp.concatenate([-f, f]), np.concatenate([a, b]), num_segments=lad.n_particles)
+
+
+def _reference_buckling(lad, cfg, rest_area, p):
+    """The buckling projection over explicit triangle indices and a scatter-add."""
+    free = (~lad.fixed()).astype(p.dtype)
+    tri = lad.triangles()
+    w = [free[tri[:, j]][:, None] for j in range(3)]
+    sgn = jnp.sign(rest_area)
+    for _ in range(cfg.buckling_passes):
+        v = [p[tri[:, j]] for j in range(3)]
+        area = 0.5 * ladder.cross2(*(v[1] - v[0]).transpose(1, 0, 2), *(v[2] - v[0]).transpose(1, 0, 2))
+        C = sgn * area - cfg.buckling * jnp.abs(rest_area)
+        g = [0.5 * jnp.stack([v[(j + 1) % 3][:, 1] - v[(j + 2) % 3][:, 1],
+                              v[(j + 2) % 3][:, 0] - v[(j + 1) % 3][:, 0]], axis=1) * sgn[:, None] for j in range(3)]
+        denom = sum(wj * jnp.sum(gj**2, axis=1) for wj, gj in zip(w, g)) + 1e-12
+        lam = jnp.where(C < 0, -C / denom, 0.0)
+        corr = jnp.concatenate([(wj * lam)[:, None] * gj for wj, gj in zip(w, g)])
+        p = p + jax.ops.segment_sum(corr, tri.T.reshape(-1), num_segments=lad.n_particles)
+    return p
+
+
+@pytest.mark.parametrize("nb", [1, 14, 21])
+def test_structured_springs_and_buckling_equal_the_indexed_forms(x64, nb, rng):
+    """The engine computes spring forces and the buckling projection from the ladder's
+    regular structure (shifted rung rows, padding); the indexed forms give the same."""
+    from codescape.physics import pbd
+    lad, N = ladder.Ladder(nb=nb), 3
+    x = jnp.asarray(rng.normal(size=(lad.n_particles, 2, N)))
+    k, target = (jnp.asarray(rng.uniform(lo, 2, (lad.n_springs, N))) for lo in (1.0, 0.3))
+    np.testing.assert_allclose(pbd.spring_forces(lad, k, target, x), _reference_springs(lad, k, target, x),
+                               rtol=1e-12, atol=1e-12)
+    cfg = pbd.Config()
+    rest_area = jnp.asarray(rng.normal(size=(4 * nb, N)))
+    model = pbd.Model(ladder=lad, keyframe_steps=np.array([1]), upper=1, torque_start=0, torque_every=1)
+    got = pbd.project_buckling(model, cfg, pbd.Params(*([None] * 8), rest_area=rest_area), x)
+    want = _reference_buckling(lad, cfg, rest_area, x)
+    assert float(jnp.abs(want - x).max()) > 0.1  # the projection acts
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)

@@ -44,7 +44,7 @@ from .ladder import Ladder, cross2, curvature, ellipse_sdf, rest_lengths, suppor
 
 __all__ = [
     "Config", "Model", "Params", "ObjectState", "State", "init", "step", "simulate", "trajectory", "torque_at",
-    "integrate_fingers", "predict_object", "project_object_contacts", "project_finger_contacts", "contact_count",
+    "spring_forces", "integrate_fingers", "predict_object", "project_object_contacts", "project_finger_contacts", "contact_count",
     "FINGER_CONTACTS",
     "project_particle_environment", "project_object_environment", "project_buckling",
 ]
@@ -197,21 +197,52 @@ def _inertia(cfg: Config, params: Params):
     return cfg.object_mass * (params.a**2 + params.b**2) / 4
 
 
+def _rows(ladder: Ladder, a):
+    """``(P, ...)`` particle-major -> ``(2 fingers, nb + 1 rungs, 2 sides, ...)``."""
+    return a.reshape((2, ladder.nb + 1, 2) + a.shape[1:])
+
+
+def _onto_rungs(a, near: bool):
+    """Per-block ``(2, nb, ...)`` onto the rungs ``(2, nb + 1, ...)``: onto each block's
+    rung nearer the mount (``near``: rung ``b`` of block ``b``) or farther from it (``b + 1``)."""
+    pad = [(0, 0)] * a.ndim
+    pad[1] = (0, 1) if near else (1, 0)
+    return jnp.pad(a, pad)
+
+
+def spring_forces(ladder: Ladder, k, target, x):
+    """Node forces ``(P, 2, N)`` of the springs ``k (l - target) d / l`` (simulation order
+    ``(S, N)``), from the ladder's regular structure: every spring family is a difference
+    of two shifted rung rows, and its forces go back onto the rungs by padding (no
+    gather or scatter, so the backward pass has none either)."""
+    nb, N = ladder.nb, x.shape[-1]
+    X = _rows(ladder, x)  # (2, nb + 1, 2 sides, 2, N)
+    Lx, Rx = X[:, :, 0], X[:, :, 1]  # (2, nb + 1, 2, N)
+    nr, ns = 2 * (nb + 1), 2 * nb
+    sizes = [nr, ns, ns, ns, ns]
+    cuts = np.cumsum(sizes)[:-1]
+    ends = [  # (a, b) of each family, simulation order: rungs, sides -x, sides +x, diagonals a, b
+        (Lx, Rx), (Lx[:, :-1], Lx[:, 1:]), (Rx[:, :-1], Rx[:, 1:]), (Lx[:, :-1], Rx[:, 1:]), (Rx[:, :-1], Lx[:, 1:]),
+    ]
+    forces = []
+    for (a, b), kk, tt in zip(ends, jnp.split(k, cuts), jnp.split(target, cuts)):
+        d = a - b
+        length = jnp.sqrt(d[:, :, 0] ** 2 + d[:, :, 1] ** 2) + 1e-6
+        kk, tt = kk.reshape(length.shape), tt.reshape(length.shape)
+        forces.append((kk * (length - tt) / length)[:, :, None] * d)  # on b; -force on a
+    f_rung, f_s0, f_s1, f_da, f_db = forces
+    # a spring's end a gets -force, its end b +force
+    FL = -f_rung - _onto_rungs(f_s0 + f_da, True) + _onto_rungs(f_s0 + f_db, False)
+    FR = f_rung - _onto_rungs(f_s1 + f_db, True) + _onto_rungs(f_s1 + f_da, False)
+    return jnp.stack([FL, FR], axis=2).reshape(x.shape)
+
+
 def integrate_fingers(model: Model, cfg: Config, params: Params, state: State, t):
     """Predicted particle positions ``(P, 2, N)``: springs, gravity, damping, Euler."""
     ladder, dt, x, v = model.ladder, cfg.dt, state.x, state.v
-    a_idx, b_idx = ladder.sim_endpoints()
     free = (~_fixed(ladder)).astype(x.dtype)
     kappa = curvature(params, t, model.keyframe_steps, model.upper)
-    target = rest_lengths(params, kappa)
-    ends = x[np.concatenate([a_idx, b_idx])]
-    S = a_idx.shape[0]
-    d = ends[:S] - ends[S:]
-    length = jnp.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2) + 1e-6
-    f = params.k * (length - target) / length
-    force = f[:, None, :] * d
-    node_f = jax.ops.segment_sum(jnp.concatenate([-force, force]), np.concatenate([a_idx, b_idx]),
-                                 num_segments=ladder.n_particles)
+    node_f = spring_forces(ladder, params.k, rest_lengths(params, kappa), x)
     g = jnp.asarray([0.0, cfg.gravity], x.dtype)[None, :, None]
     v_new = cfg.damping * (v + dt * (g + node_f)) * free  # update, then damp
     return x + dt * v_new
@@ -300,24 +331,40 @@ def project_object_environment(cfg: Config, params: Params, obj: ObjectState, c,
 
 def project_buckling(model: Model, cfg: Config, params: Params, p):
     """``buckling_passes`` Jacobi passes: each block triangle's signed area stays at or
-    above ``buckling`` x its rest area."""
+    above ``buckling`` x its rest area.
+
+    Block ``b``'s triangles are (``L_b``, ``R_b``, ``L_b+1``) and (``R_b``, ``R_b+1``,
+    ``L_b+1``) (:meth:`~codescape.physics.ladder.Ladder.triangles`); they are taken as
+    shifted rung rows and their corrections go back by padding, as in :func:`spring_forces`.
+    """
     ladder = model.ladder
-    free = (~_fixed(ladder)).astype(p.dtype)
-    tri = ladder.triangles()
-    A0 = params.rest_area  # (n_tri, N), signed
-    sgn = jnp.sign(A0)
-    w_tri = free[tri[:, 0]][:, 0], free[tri[:, 1]][:, 0], free[tri[:, 2]][:, 0]
+    nb = ladder.nb
+    free = np.ones(nb + 1)
+    free[0] = 0.0  # the mount rung
+    w_near, w_far = (jnp.asarray(w, p.dtype)[None, :, None] for w in (free[:-1], free[1:]))  # (1, nb, 1)
+    A0 = params.rest_area.reshape((2, nb, 2) + params.rest_area.shape[1:])  # signed, (2, nb, 2 triangles, N)
+    sgn, floor = jnp.sign(A0), cfg.buckling * jnp.abs(A0)
     for _ in range(cfg.buckling_passes):
-        p1, p2, p3 = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
-        area = 0.5 * cross2(p2[:, 0] - p1[:, 0], p2[:, 1] - p1[:, 1], p3[:, 0] - p1[:, 0], p3[:, 1] - p1[:, 1])
-        C = sgn * area - cfg.buckling * jnp.abs(A0)
-        g1 = 0.5 * jnp.stack([p2[:, 1] - p3[:, 1], p3[:, 0] - p2[:, 0]], axis=1) * sgn[:, None]
-        g2 = 0.5 * jnp.stack([p3[:, 1] - p1[:, 1], p1[:, 0] - p3[:, 0]], axis=1) * sgn[:, None]
-        g3 = 0.5 * jnp.stack([p1[:, 1] - p2[:, 1], p2[:, 0] - p1[:, 0]], axis=1) * sgn[:, None]
-        denom = sum(w * jnp.sum(gi**2, axis=1) for w, gi in zip(w_tri, (g1, g2, g3))) + 1e-12
-        lam = jnp.where(C < 0, -C / denom, 0.0)
-        corr = jnp.concatenate([(w * lam)[:, None] * gi for w, gi in zip(w_tri, (g1, g2, g3))])
-        p = p + jax.ops.segment_sum(corr, tri.T.reshape(-1), num_segments=ladder.n_particles)
+        X = _rows(ladder, p)
+        Ln, Lf, Rn, Rf = X[:, :-1, 0], X[:, 1:, 0], X[:, :-1, 1], X[:, 1:, 1]  # (2, nb, 2, N)
+        corr = []
+        for j, verts in enumerate(((Ln, Rn, Lf), (Rn, Rf, Lf))):
+            p1, p2, p3 = verts
+            ws = (w_near, w_near, w_far) if j == 0 else (w_near, w_far, w_far)
+            s = sgn[:, :, j]
+            area = 0.5 * cross2(p2[:, :, 0] - p1[:, :, 0], p2[:, :, 1] - p1[:, :, 1],
+                                p3[:, :, 0] - p1[:, :, 0], p3[:, :, 1] - p1[:, :, 1])
+            C = s * area - floor[:, :, j]
+            g1 = 0.5 * jnp.stack([p2[:, :, 1] - p3[:, :, 1], p3[:, :, 0] - p2[:, :, 0]], axis=2) * s[:, :, None]
+            g2 = 0.5 * jnp.stack([p3[:, :, 1] - p1[:, :, 1], p1[:, :, 0] - p3[:, :, 0]], axis=2) * s[:, :, None]
+            g3 = 0.5 * jnp.stack([p1[:, :, 1] - p2[:, :, 1], p2[:, :, 0] - p1[:, :, 0]], axis=2) * s[:, :, None]
+            denom = sum(w * jnp.sum(g**2, axis=2) for w, g in zip(ws, (g1, g2, g3))) + 1e-12
+            lam = jnp.where(C < 0, -C / denom, 0.0)
+            corr.append([(w * lam)[:, :, None] * g for w, g in zip(ws, (g1, g2, g3))])
+        (a1, a2, a3), (b1, b2, b3) = corr
+        dL = _onto_rungs(a1, True) + _onto_rungs(a3 + b3, False)
+        dR = _onto_rungs(a2 + b1, True) + _onto_rungs(b2, False)
+        p = p + jnp.stack([dL, dR], axis=2).reshape(p.shape)
     return p
 
 

@@ -103,7 +103,7 @@ class ManipulationConfig:
     torque_every: int = 100
     clearance: float = 0.5
     kappa_max: float | None = None
-    checkpoint_every: int = 2
+    checkpoint_every: int = 1
     checkpoint_group: int = 0
     vg_sub_batch: int = 25
     diverged_loss: float = 100.0
