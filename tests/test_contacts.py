@@ -206,3 +206,25 @@ def test_wall_friction_and_damping_order():
 def test_finger_contact_choice_is_checked():
     with pytest.raises(ValueError, match="surface"):
         tasks.make("manipulation_216", finger_contact="points")
+
+
+def test_finger_contact_is_the_same_on_the_whole_batch_and_on_the_near_samples(x64):
+    """The pass runs on the whole batch, on a compacted batch of the near samples, or not at
+    all (none near); per sample the result is the same."""
+    name = "manipulation_320"
+    out = {}
+    for cc in (0.0, 1 / 16):
+        t = tasks.make(name, n_envs=1, steps=600, contact_compact=cc)
+        X = np.concatenate([np.where(t.space.control, 1.0, 0.0)[None],
+                            np.random.default_rng(0).uniform(-1, 1, (3, t.dim))])  # the same designs for both
+        params, state, _ = t.to_params(jnp.asarray(X))
+        cfg, half = t.config.physics, t.ladder.n_particles // 2
+
+        def body(s, i):
+            return pbd.step(t.model, cfg, params, s, i), jnp.sum(pbd.fingers_near(cfg, s.x, half))
+
+        out[cc], n_near = jax.jit(lambda s: jax.lax.scan(body, s, jnp.arange(599)))(state)
+    n_near = np.asarray(n_near)
+    assert np.any(n_near == 0) and np.any(n_near == 1)  # skipped steps and compacted ones (K = 1 of 4)
+    for a, b in zip(jax.tree.leaves(out[0.0]), jax.tree.leaves(out[1 / 16])):
+        np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=0, atol=1e-10)

@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["contact_count", "nearest_vertices", "project_finger_contacts"]
+__all__ = ["contact_count", "nearest_vertices", "fingers_near", "project_finger_contacts"]
 
 
 def contact_count(pen):
@@ -42,16 +42,24 @@ def _take(arr, idx):
     return out.reshape(lead + out.shape[1:])
 
 
-def nearest_vertices(pa, pb):
+def nearest_vertices(pa, pb, unroll: int = 4):
     """``(A, N)`` index of each particle ``pa`` ``(A, 2, N)`` nearest vertex of ``pb``
-    ``(L, 2, N)`` (a running minimum; no gradient flows through the choice)."""
+    ``(L, 2, N)`` (a running minimum over the vertices, ``unroll`` per loop iteration;
+    no gradient flows through the choice)."""
     pa, pb = jax.lax.stop_gradient(pa), jax.lax.stop_gradient(pb)
     best = jnp.full((pa.shape[0], pa.shape[-1]), jnp.inf, pa.dtype)
     arg = jnp.zeros(best.shape, jnp.int32)
-    for j in range(pb.shape[0]):  # unrolled: 15x faster on XLA:CPU than argmin over a dense (A, L, N)
-        d = (pa[:, 0] - pb[j, 0]) ** 2 + (pa[:, 1] - pb[j, 1]) ** 2
+
+    def body(j, carry):
+        best, arg = carry
+        q = jax.lax.dynamic_index_in_dim(pb, j, keepdims=False)  # (2, N)
+        d = (pa[:, 0] - q[0]) ** 2 + (pa[:, 1] - q[1]) ** 2
         closer = d < best
-        best, arg = jnp.where(closer, d, best), jnp.where(closer, j, arg)
+        return jnp.where(closer, d, best), jnp.where(closer, j, arg)
+
+    # a loop, not unrolled: unrolled over the 2 (nb + 1) vertices it was 44% of the step's
+    # program (compile time), for 0.2 ms per finger at runtime
+    _, arg = jax.lax.fori_loop(0, pb.shape[0], body, (best, arg), unroll=unroll)
     # a reduction is not fused into its consumers: without it XLA:CPU recomputed
     # the running minimum inside every gather that uses the index (4x slower)
     return jnp.max(jnp.stack([arg, jnp.zeros_like(arg)]), axis=0)
@@ -106,6 +114,14 @@ def _against_surface(cfg, pa, xa, wa, qb, xb, wb_loop, near):
     return dp, jnp.stack(dv), idx
 
 
+def fingers_near(cfg, p, half: int):
+    """``(N,)`` True where a sample's fingers come within ``radius + contact_window``
+    (+ 1e-3) of a vertical line between them: only those samples get finger-finger
+    corrections (for the others every candidate's depth is zero)."""
+    gap = jnp.min(p[half:, 0], axis=0) - jnp.max(p[:half, 0], axis=0)
+    return gap < cfg.radius + cfg.contact_window + 1e-3
+
+
 def project_finger_contacts(model, cfg, state, p):
     """Each finger's particles against the other finger's boundary polyline (Jacobi).
 
@@ -118,21 +134,40 @@ def project_finger_contacts(model, cfg, state, p):
     capped at ``friction x depth``; the correction is equal and opposite,
     shared by the segment's two ends in proportion ``1 - u``, ``u``. Only
     particles of rungs ``model.contact_from`` on are tested (the rest cannot
-    reach the other finger). The pass is skipped when no sample of the
-    (device's) batch has its fingers within ``radius + contact_window`` of a
-    vertical line between them (then every correction is exactly zero).
-    Returns the corrected ``p``.
+    reach the other finger), and only samples whose fingers are near
+    (:func:`fingers_near`) are corrected.
+
+    The work follows the near samples, with the same result per sample in
+    every case: none near in the (device's) batch, the pass is skipped; at
+    most ``contact_compact`` of the batch near, it runs on those samples only
+    (gathered into a batch of that size, corrections added back); more, on
+    the whole batch. Returns the corrected ``p``.
     """
     if cfg.finger_contact == "none":
         return p
     lad = model.ladder
-    half = lad.n_particles // 2
-    gap = jnp.min(p[half:, 0], axis=0) - jnp.max(p[:half, 0], axis=0)  # (N,)
-    near_any = jnp.any(gap < cfg.radius + cfg.contact_window + 1e-3)
-    # rematerialised inside the branch: its residuals are then its inputs, so a skipped
-    # pass costs the backward nothing (without it, zero-filled residuals cost 50% of a step)
-    active = jax.checkpoint(lambda x, p: p + _finger_corrections(model, cfg, x, p))
-    return jax.lax.cond(near_any, active, lambda x, p: p, state.x, p)
+    N = p.shape[-1]
+    near = fingers_near(cfg, p, lad.n_particles // 2)
+    n_near = jnp.sum(near)
+    K = int(np.ceil(cfg.contact_compact * N))
+
+    def whole(x, p):
+        return p + jnp.where(near, _finger_corrections(model, cfg, x, p), 0.0)
+
+    def compact(x, p):
+        idx = jnp.nonzero(near, size=K, fill_value=0)[0]
+        valid = jnp.arange(K) < n_near  # the padding repeats sample 0: its share is dropped
+        dp = _finger_corrections(model, cfg, jnp.take(x, idx, axis=-1), jnp.take(p, idx, axis=-1))
+        return p.at[..., idx].add(jnp.where(valid, dp, 0.0))
+
+    # each branch rematerialised: its residuals are then its inputs, so a skipped pass
+    # costs the backward nothing (without it, zero-filled residuals cost 50% of a step)
+    branches = [lambda x, p: p, jax.checkpoint(whole)]
+    which = jnp.where(n_near > 0, 1, 0)
+    if 0 < K < N:
+        branches.append(jax.checkpoint(compact))
+        which = jnp.where((n_near > 0) & (n_near <= K), 2, which)
+    return jax.lax.switch(which, branches, state.x, p)
 
 
 def _finger_corrections(model, cfg, x_old, p):

@@ -39,13 +39,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import scan
-from .contact import contact_count, project_finger_contacts
+from .contact import contact_count, fingers_near, project_finger_contacts
 from .ladder import Ladder, cross2, curvature, ellipse_sdf, rest_lengths, support_point
 
 __all__ = [
     "Config", "Model", "Params", "ObjectState", "State", "init", "step", "simulate", "trajectory", "torque_at",
-    "spring_forces", "integrate_fingers", "predict_object", "project_object_contacts", "project_finger_contacts", "contact_count",
-    "FINGER_CONTACTS",
+    "spring_forces", "integrate_fingers", "predict_object", "project_object_contacts", "project_finger_contacts",
+    "fingers_near", "contact_count", "FINGER_CONTACTS",
     "project_particle_environment", "project_object_environment", "project_buckling",
 ]
 
@@ -77,6 +77,9 @@ class Config:
         boundary segments at their shared vertex (length units).
       contact_depth: deepest penetration a boundary segment still claims (below
         half the narrowest block, so a particle never answers to the far side).
+      contact_compact: the finger-finger pass runs on only the samples whose
+        fingers are near when they are at most this fraction of the device's
+        batch (the same result, less work); 0: always on the whole batch.
     """
 
     dt: float = 0.004
@@ -93,13 +96,16 @@ class Config:
     contact_onset: float = 0.03
     contact_window: float = 0.05
     contact_depth: float = 0.3
+    contact_compact: float = 1 / 16
 
     def __post_init__(self):
         if self.finger_contact not in FINGER_CONTACTS:
             raise ValueError(f"finger_contact must be one of {FINGER_CONTACTS}, got {self.finger_contact!r}")
-        for k in ("contact_compliance", "contact_onset", "contact_window"):
+        for k in ("contact_compliance", "contact_onset", "contact_window", "contact_compact"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{k} must be >= 0, got {getattr(self, k)}")
+        if self.contact_compact > 1:
+            raise ValueError(f"contact_compact must be in [0, 1] (a fraction of the batch), got {self.contact_compact}")
         if not 0 < self.contact_depth < 0.45:
             raise ValueError(f"contact_depth must be in (0, 0.45) (half the narrowest block), got {self.contact_depth}")
 
