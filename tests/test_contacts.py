@@ -209,8 +209,8 @@ def test_finger_contact_choice_is_checked():
 
 
 def test_finger_contact_is_the_same_on_the_whole_batch_and_on_the_near_samples(x64):
-    """The pass runs on the whole batch, on a compacted batch of the near samples, or not at
-    all (none near); per sample the result is the same."""
+    """The pass runs on the whole batch as one chunk (``contact_compact=0``) or on the near
+    samples gathered into chunks, empty chunks skipped; per sample the result is the same."""
     name = "manipulation_320"
     out = {}
     for cc in (0.0, 1 / 16):
@@ -225,6 +225,6 @@ def test_finger_contact_is_the_same_on_the_whole_batch_and_on_the_near_samples(x
 
         out[cc], n_near = jax.jit(lambda s: jax.lax.scan(body, s, jnp.arange(599)))(state)
     n_near = np.asarray(n_near)
-    assert np.any(n_near == 0) and np.any(n_near == 1)  # skipped steps and compacted ones (K = 1 of 4)
+    assert np.any(n_near == 0) and np.any(n_near == 1)  # steps with no chunk to correct, and with one (of 4)
     for a, b in zip(jax.tree.leaves(out[0.0]), jax.tree.leaves(out[1 / 16])):
         np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=0, atol=1e-10)

@@ -12,6 +12,7 @@ and buckling projection moved from index gathers and scatter-adds to shifted run
 (``pbd.spring_forces``) and manipulation's reverse mode stored every step
 (``checkpoint_every=1``): against the previous reference, float64 agreed to 1e-14
 relative (losses and gradients of both tasks), float32 to 2e-4; locomotion unchanged.
+Then rewritten on the tasks' small settings and 16 designs (the smoke study's programs).
 
 With the jax version the reference was made with, they must be bit-identical; with
 another version (other compiled kernels), equal to float round-off over the short

@@ -138,10 +138,12 @@ def project_finger_contacts(model, cfg, state, p):
     (:func:`fingers_near`) are corrected.
 
     The work follows the near samples, with the same result per sample in
-    every case: none near in the (device's) batch, the pass is skipped; at
-    most ``contact_compact`` of the batch near, it runs on those samples only
-    (gathered into a batch of that size, corrections added back); more, on
-    the whole batch. Returns the corrected ``p``.
+    every case: they are gathered (near ones first) and corrected in chunks
+    of ``ceil(contact_compact x N)`` samples of the device's batch ``N``, one
+    chunk per iteration of a ``scan`` whose empty chunks are skipped (``cond``),
+    so a batch with none near costs a few gathers and one with all near the
+    whole pass. ``contact_compact = 0``: one chunk of the whole batch.
+    Returns the corrected ``p``.
     """
     if cfg.finger_contact == "none":
         return p
@@ -149,25 +151,23 @@ def project_finger_contacts(model, cfg, state, p):
     N = p.shape[-1]
     near = fingers_near(cfg, p, lad.n_particles // 2)
     n_near = jnp.sum(near)
-    K = int(np.ceil(cfg.contact_compact * N))
+    K = max(1, int(np.ceil(cfg.contact_compact * N))) if cfg.contact_compact > 0 else N
+    n_chunks = -(-N // K)
+    order = jnp.nonzero(near, size=n_chunks * K, fill_value=0)[0].reshape(n_chunks, K)
+    x_old = state.x
+    # rematerialised: its residuals are then its inputs (one chunk's samples), so a
+    # skipped chunk costs the backward nothing (without it, zero-filled residuals cost
+    # 50% of a step)
+    corrections = jax.checkpoint(lambda xa, pa: _finger_corrections(model, cfg, xa, pa))
 
-    def whole(x, p):
-        return p + jnp.where(near, _finger_corrections(model, cfg, x, p), 0.0)
+    def chunk(p, c):
+        idx = order[c]
+        valid = c * K + jnp.arange(K) < n_near
+        xa, pa = jnp.take(x_old, idx, axis=-1), jnp.take(p, idx, axis=-1)
+        dp = jax.lax.cond(valid[0], corrections, lambda xa, pa: jnp.zeros_like(pa), xa, pa)
+        return p.at[..., idx].add(jnp.where(valid, dp, 0.0)), None  # the padding (sample 0 again) adds nothing
 
-    def compact(x, p):
-        idx = jnp.nonzero(near, size=K, fill_value=0)[0]
-        valid = jnp.arange(K) < n_near  # the padding repeats sample 0: its share is dropped
-        dp = _finger_corrections(model, cfg, jnp.take(x, idx, axis=-1), jnp.take(p, idx, axis=-1))
-        return p.at[..., idx].add(jnp.where(valid, dp, 0.0))
-
-    # each branch rematerialised: its residuals are then its inputs, so a skipped pass
-    # costs the backward nothing (without it, zero-filled residuals cost 50% of a step)
-    branches = [lambda x, p: p, jax.checkpoint(whole)]
-    which = jnp.where(n_near > 0, 1, 0)
-    if 0 < K < N:
-        branches.append(jax.checkpoint(compact))
-        which = jnp.where((n_near > 0) & (n_near <= K), 2, which)
-    return jax.lax.switch(which, branches, state.x, p)
+    return jax.lax.scan(chunk, p, jnp.arange(n_chunks))[0]
 
 
 def _finger_corrections(model, cfg, x_old, p):

@@ -76,8 +76,8 @@ class ManipulationConfig:
     Memory of reverse mode: the state is stored every ``checkpoint_every``
     steps (``checkpoint_group > 1`` nests a second checkpoint level), and
     value-and-grad runs in sequential sub-batches of ``vg_sub_batch`` designs
-    per device (about 35 MB per design at the defaults), so a batch of 500 fits
-    in a few GB.
+    per device: a batch of 500 peaked at 13.6 GB on two host devices at the
+    defaults (``docs/performance.md``).
 
     Attributes:
       steps: simulated positions ``T`` (``T - 1`` steps).
