@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from codescape import tasks
+from codescape.tasks.base import CustomTask
 from codescape.physics import ladder
 
 from conftest import TOL
@@ -45,30 +46,44 @@ def test_no_contact_at_start_even_at_box_corners(name, rng):
     np.testing.assert_allclose(np.asarray(state.obj.c[1]), np.asarray(scene.b), rtol=1e-6)
 
 
-def test_losses_and_gradients_finite_for_random_designs(rng):
-    t = tasks.make("manipulation_216", n_envs=2, steps=80, vg_sub_batch=40)  # 100 designs in 3 sub-batches
-    X = jnp.asarray(rng.uniform(-1, 1, (100, t.dim)), jnp.float32)
-    L, G = t.batch_value_and_grad(X)
-    assert np.all(np.isfinite(np.asarray(L))) and np.all(np.isfinite(np.asarray(G)))
-    assert np.all(np.asarray(L) < t.worst_loss)
+class _SubBatched(CustomTask):
+    """A nonlinear custom task whose value-and-grad runs in sub-batches of ``sb`` designs."""
+
+    def __init__(self, sb: int):
+        n = 12
+        super().__init__(lambda x: jnp.sum(jnp.sin(3 * x) * x**2) + jnp.prod(jnp.cos(x)),
+                         tasks.DesignSpace(-np.ones(n), np.ones(n), np.arange(n) < 6))
+        self.vg_sub_batch = sb
+
+
+def test_sub_batched_value_and_grad_equals_one_batch(rng):
+    """``vg_sub_batch`` (manipulation's default is 25 designs) runs value-and-grad in
+    sequential sub-batches, the last one padded: the same numbers as one batch. The path
+    is the task base class's; manipulation's losses and gradients of random designs are
+    checked finite in ``test_registry.py`` and held fixed in ``test_golden.py``."""
+    X = jnp.asarray(rng.uniform(-1, 1, (13, 12)), jnp.float32)  # 5 + 5 + 3 (padded)
+    one, sub = _SubBatched(0).batch_value_and_grad(X), _SubBatched(5).batch_value_and_grad(X)
+    for a, b in zip(one, sub):
+        assert b.shape == a.shape
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-6, atol=1e-6)
 
 
 def test_gradients_match_finite_differences(x64, rng):
-    t = tasks.make("manipulation_216", n_envs=1, steps=30, checkpoint_group=0)
-    f = jax.jit(t.loss)
-    g = jax.jit(jax.grad(t.loss))
+    """Central differences in float64, all in one batch of 16 designs on the task's small
+    settings (the golden test's value-and-grad program)."""
+    t = tasks.make("manipulation_216", steps=60, n_envs=2)
     rtol, atol = TOL["fd"]
     h = 1e-6
-    x = jnp.asarray(rng.uniform(-0.8, 0.8, t.dim))
-    grad = g(x)
-    assert float(jnp.abs(grad).max()) > 0
-    for i in (0, 80, 98, 99, 200, 207):  # k, l0/w, d, control
-        e = jnp.zeros(t.dim).at[i].set(1.0)
-        fd = (f(x + h * e) - f(x - h * e)) / (2 * h)
-        assert abs(float(grad[i]) - float(fd)) <= rtol * abs(float(fd)) + atol, (i, float(grad[i]), float(fd))
-    u = jnp.asarray(rng.normal(size=t.dim))
-    fd = (f(x + h * u) - f(x - h * u)) / (2 * h)
-    assert abs(float(grad @ u) - float(fd)) <= rtol * abs(float(fd)) + atol
+    x = rng.uniform(-0.8, 0.8, t.dim)
+    u = rng.normal(size=t.dim)
+    dirs = [np.eye(t.dim)[i] for i in (0, 80, 98, 99, 200, 207)] + [u]  # k, l0/w, d, control; a random one
+    X = np.stack([x] + [x + s * h * e for e in dirs for s in (1, -1)] + [x])  # 16 rows
+    L, G = t.batch_value_and_grad(jnp.asarray(X))
+    L, grad = np.asarray(L), np.asarray(G[0])
+    assert np.abs(grad).max() > 0
+    for k, e in enumerate(dirs):
+        fd = (L[1 + 2 * k] - L[2 + 2 * k]) / (2 * h)
+        assert abs(grad @ e - fd) <= rtol * abs(fd) + atol, (k, float(grad @ e), float(fd))
 
 
 def _areas(t, fingers):
