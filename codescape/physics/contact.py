@@ -58,7 +58,7 @@ def nearest_vertices(pa, pb, unroll: int = 4):
         return jnp.where(closer, d, best), jnp.where(closer, j, arg)
 
     # a loop, not unrolled: unrolled over the 2 (nb + 1) vertices it was 44% of the step's
-    # program (compile time), for 0.2 ms per finger at runtime
+    # program (compile time) and no faster at runtime
     _, arg = jax.lax.fori_loop(0, pb.shape[0], body, (best, arg), unroll=unroll)
     # a reduction is not fused into its consumers: without it XLA:CPU recomputed
     # the running minimum inside every gather that uses the index (4x slower)
@@ -117,7 +117,7 @@ def _against_surface(cfg, pa, xa, wa, qb, xb, wb_loop, near):
 def fingers_near(cfg, p, half: int):
     """``(N,)`` True where a sample's fingers come within ``radius + contact_window``
     (+ 1e-3) of a vertical line between them: only those samples get finger-finger
-    corrections (for the others every candidate's depth is zero)."""
+    corrections, a rule per sample that does not depend on the rest of the batch."""
     gap = jnp.min(p[half:, 0], axis=0) - jnp.max(p[:half, 0], axis=0)
     return gap < cfg.radius + cfg.contact_window + 1e-3
 

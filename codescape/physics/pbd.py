@@ -77,9 +77,9 @@ class Config:
         boundary segments at their shared vertex (length units).
       contact_depth: deepest penetration a boundary segment still claims (below
         half the narrowest block, so a particle never answers to the far side).
-      contact_compact: the finger-finger pass runs on only the samples whose
-        fingers are near when they are at most this fraction of the device's
-        batch (the same result, less work); 0: always on the whole batch.
+      contact_compact: the finger-finger pass gathers the samples whose fingers
+        are near into chunks of this fraction of the device's batch and skips
+        empty chunks (the same result, less work); 0: one chunk of the whole batch.
     """
 
     dt: float = 0.004
@@ -221,7 +221,7 @@ def spring_forces(ladder: Ladder, k, target, x):
     ``(S, N)``), from the ladder's regular structure: every spring family is a difference
     of two shifted rung rows, and its forces go back onto the rungs by padding (no
     gather or scatter, so the backward pass has none either)."""
-    nb, N = ladder.nb, x.shape[-1]
+    nb = ladder.nb
     X = _rows(ladder, x)  # (2, nb + 1, 2 sides, 2, N)
     Lx, Rx = X[:, :, 0], X[:, :, 1]  # (2, nb + 1, 2, N)
     nr, ns = 2 * (nb + 1), 2 * nb
