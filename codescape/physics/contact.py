@@ -140,8 +140,8 @@ def project_finger_contacts(model, cfg, state, p):
     The work follows the near samples, with the same result per sample in
     every case: they are gathered (near ones first) and corrected in chunks
     of ``ceil(contact_compact x N)`` samples of the device's batch ``N``, one
-    chunk per iteration of a ``scan`` whose empty chunks are skipped (``cond``),
-    so a batch with none near costs a few gathers and one with all near the
+    chunk per iteration of a ``scan`` whose empty chunks are skipped (``cond``);
+    with none near the scan is skipped too, and with all near it costs the
     whole pass. ``contact_compact = 0``: one chunk of the whole batch.
     Returns the corrected ``p``.
     """
@@ -167,7 +167,8 @@ def project_finger_contacts(model, cfg, state, p):
         dp = jax.lax.cond(valid[0], corrections, lambda xa, pa: jnp.zeros_like(pa), xa, pa)
         return p.at[..., idx].add(jnp.where(valid, dp, 0.0)), None  # the padding (sample 0 again) adds nothing
 
-    return jax.lax.scan(chunk, p, jnp.arange(n_chunks))[0]
+    # with none near (most steps of most batches) not even the chunks' gathers run
+    return jax.lax.cond(n_near > 0, lambda p: jax.lax.scan(chunk, p, jnp.arange(n_chunks))[0], lambda p: p, p)
 
 
 def _finger_corrections(model, cfg, x_old, p):
