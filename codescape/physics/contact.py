@@ -153,22 +153,25 @@ def project_finger_contacts(model, cfg, state, p):
     n_near = jnp.sum(near)
     K = max(1, int(np.ceil(cfg.contact_compact * N))) if cfg.contact_compact > 0 else N
     n_chunks = -(-N // K)
-    order = jnp.nonzero(near, size=n_chunks * K, fill_value=0)[0].reshape(n_chunks, K)
     x_old = state.x
     # rematerialised: its residuals are then its inputs (one chunk's samples), so a
     # skipped chunk costs the backward nothing (without it, zero-filled residuals cost
     # 50% of a step)
     corrections = jax.checkpoint(lambda xa, pa: _finger_corrections(model, cfg, xa, pa))
 
-    def chunk(p, c):
+    def chunk(p, c, order):
         idx = order[c]
         valid = c * K + jnp.arange(K) < n_near
         xa, pa = jnp.take(x_old, idx, axis=-1), jnp.take(p, idx, axis=-1)
         dp = jax.lax.cond(valid[0], corrections, lambda xa, pa: jnp.zeros_like(pa), xa, pa)
         return p.at[..., idx].add(jnp.where(valid, dp, 0.0)), None  # the padding (sample 0 again) adds nothing
 
-    # with none near (most steps of most batches) not even the chunks' gathers run
-    return jax.lax.cond(n_near > 0, lambda p: jax.lax.scan(chunk, p, jnp.arange(n_chunks))[0], lambda p: p, p)
+    def all_chunks(p):
+        order = jnp.nonzero(near, size=n_chunks * K, fill_value=0)[0].reshape(n_chunks, K)
+        return jax.lax.scan(lambda p, c: chunk(p, c, order), p, jnp.arange(n_chunks))[0]
+
+    # with none near (most steps of most batches) not even the ordering and the gathers run
+    return jax.lax.cond(n_near > 0, all_chunks, lambda p: p, p)
 
 
 def _finger_corrections(model, cfg, x_old, p):
