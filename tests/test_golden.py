@@ -13,6 +13,10 @@ and buckling projection moved from index gathers and scatter-adds to shifted run
 (``checkpoint_every=1``): against the previous reference, float64 agreed to 1e-14
 relative (losses and gradients of both tasks), float32 to 2e-4; locomotion unchanged.
 Then rewritten on the tasks' small settings and 16 designs (the smoke study's programs).
+Rewritten when parts of the PBD step were materialised to steer XLA:CPU's fusion
+(``codescape.physics.xla``: the object's angle's cosine and sine, the buckling blocks in
+coordinates, the particle-environment projection): against the previous reference,
+float64 agreed to 7e-15 relative (losses 1e-16), float32 to 3e-6; locomotion unchanged.
 
 With the jax version the reference was made with, they must be bit-identical; with
 another version (other compiled kernels), equal to float round-off over the short

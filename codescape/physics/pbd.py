@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import scan
+from .xla import materialise
 from .contact import contact_count, fingers_near, project_finger_contacts
 from .ladder import Ladder, cross2, curvature, ellipse_sdf, rest_lengths, support_point
 
@@ -301,13 +302,16 @@ def project_particle_environment(model: Model, cfg: Config, state: State, p):
     """Particles above the ground and inside the walls, each with friction along
     the surface capped at ``mu`` x depth; the mount rungs back to where they are fixed."""
     x, r, mu = state.x, cfg.radius, cfg.friction
-    below = jnp.maximum(r - p[:, 1], 0.0)
-    beyond = jnp.maximum(jnp.abs(p[:, 0]) - (cfg.wall - r), 0.0)
-    fr_x = jnp.clip(p[:, 0] - x[:, 0], -mu * below, mu * below)  # ground friction: the x motion
-    fr_y = jnp.clip(p[:, 1] - x[:, 1], -mu * beyond, mu * beyond)  # wall friction: the y motion
-    px = jnp.clip(p[:, 0] - fr_x, -cfg.wall + r, cfg.wall - r)
-    py = p[:, 1] + below - fr_y
-    p = jnp.stack([px, py], axis=1)
+
+    def project(px, py, x0, y0):
+        below = jnp.maximum(r - py, 0.0)
+        beyond = jnp.maximum(jnp.abs(px) - (cfg.wall - r), 0.0)
+        fr_x = jnp.clip(px - x0, -mu * below, mu * below)  # ground friction: the x motion
+        fr_y = jnp.clip(py - y0, -mu * beyond, mu * beyond)  # wall friction: the y motion
+        return jnp.clip(px - fr_x, -cfg.wall + r, cfg.wall - r), py + below - fr_y
+
+    # materialised (codescape.physics.xla): the coordinates are sliced and stacked outside
+    p = jnp.stack(materialise(project, p[:, 0], p[:, 1], x[:, 0], x[:, 1]), axis=1)
     return jnp.where(_fixed(model.ladder), x, p)
 
 
@@ -352,26 +356,36 @@ def project_buckling(model: Model, cfg: Config, params: Params, p):
     sgn, floor = jnp.sign(A0), cfg.buckling * jnp.abs(A0)
     for _ in range(cfg.buckling_passes):
         X = _rows(ladder, p)
-        Ln, Lf, Rn, Rf = X[:, :-1, 0], X[:, 1:, 0], X[:, :-1, 1], X[:, 1:, 1]  # (2, nb, 2, N)
-        corr = []
-        for j, verts in enumerate(((Ln, Rn, Lf), (Rn, Rf, Lf))):
-            p1, p2, p3 = verts
-            ws = (w_near, w_near, w_far) if j == 0 else (w_near, w_far, w_far)
-            s = sgn[:, :, j]
-            area = 0.5 * cross2(p2[:, :, 0] - p1[:, :, 0], p2[:, :, 1] - p1[:, :, 1],
-                                p3[:, :, 0] - p1[:, :, 0], p3[:, :, 1] - p1[:, :, 1])
-            C = s * area - floor[:, :, j]
-            g1 = 0.5 * jnp.stack([p2[:, :, 1] - p3[:, :, 1], p3[:, :, 0] - p2[:, :, 0]], axis=2) * s[:, :, None]
-            g2 = 0.5 * jnp.stack([p3[:, :, 1] - p1[:, :, 1], p1[:, :, 0] - p3[:, :, 0]], axis=2) * s[:, :, None]
-            g3 = 0.5 * jnp.stack([p1[:, :, 1] - p2[:, :, 1], p2[:, :, 0] - p1[:, :, 0]], axis=2) * s[:, :, None]
-            denom = sum(w * jnp.sum(g**2, axis=2) for w, g in zip(ws, (g1, g2, g3))) + 1e-12
-            lam = jnp.where(C < 0, -C / denom, 0.0)
-            corr.append([(w * lam)[:, :, None] * g for w, g in zip(ws, (g1, g2, g3))])
-        (a1, a2, a3), (b1, b2, b3) = corr
+        # the block vertices L_b, L_b+1, R_b, R_b+1 as (x, y), each (2, nb, N)
+        rows = [(V[..., 0, :], V[..., 1, :]) for V in (X[:, :-1, 0], X[:, 1:, 0], X[:, :-1, 1], X[:, 1:, 1])]
+        # per block, in coordinates and materialised (codescape.physics.xla): the shifts onto
+        # the rungs then add stored arrays, forward and in reverse mode
+        corr = materialise(lambda *a: _block_corrections(w_near, w_far, *a), sgn, floor, *rows)
+        (a1, a2, a3), (b1, b2, b3) = [[jnp.stack(c, axis=2) for c in tri] for tri in corr]  # (2, nb, 2, N)
         dL = _onto_rungs(a1, True) + _onto_rungs(a3 + b3, False)
         dR = _onto_rungs(a2 + b1, True) + _onto_rungs(b2, False)
         p = p + jnp.stack([dL, dR], axis=2).reshape(p.shape)
     return p
+
+
+def _block_corrections(w_near, w_far, sgn, floor, Ln, Lf, Rn, Rf):
+    """Both triangles' corrections of each block, ``[(a1, a2, a3), (b1, b2, b3)]``, each
+    an ``(x, y)`` pair of ``(2, nb, N)``: triangle (``L_b``, ``R_b``, ``L_b+1``), then
+    (``R_b``, ``R_b+1``, ``L_b+1``); the vertices are ``(x, y)`` pairs too; ``w_near``,
+    ``w_far``: inverse masses of the rungs."""
+    corr = []
+    for j, verts in enumerate(((Ln, Rn, Lf), (Rn, Rf, Lf))):
+        (x1, y1), (x2, y2), (x3, y3) = verts
+        ws = (w_near, w_near, w_far) if j == 0 else (w_near, w_far, w_far)
+        s = sgn[:, :, j]
+        area = 0.5 * cross2(x2 - x1, y2 - y1, x3 - x1, y3 - y1)
+        C = s * area - floor[:, :, j]
+        gs = [(0.5 * (y2 - y3) * s, 0.5 * (x3 - x2) * s), (0.5 * (y3 - y1) * s, 0.5 * (x1 - x3) * s),
+              (0.5 * (y1 - y2) * s, 0.5 * (x2 - x1) * s)]
+        denom = sum(w * (gx**2 + gy**2) for w, (gx, gy) in zip(ws, gs)) + 1e-12
+        lam = jnp.where(C < 0, -C / denom, 0.0)
+        corr.append([((w * lam) * gx, (w * lam) * gy) for w, (gx, gy) in zip(ws, gs)])
+    return corr
 
 
 def step(model: Model, cfg: Config, params: Params, state: State, t) -> State:
