@@ -10,7 +10,8 @@ cores as one XLA device) and once with the batch sharded over host devices:
 
 ``taskset -c 0`` pins it to one core. ``--tasks``, ``--batches`` and
 ``--steps`` shrink the workload. Manipulation tasks default to batches 50 and
-500 with value-and-grad only, timed once (a batch of 500 takes minutes).
+500 with value-and-grad only (``--loss`` adds the loss), timed once (a batch of
+500 takes minutes).
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ def main():
     p.add_argument("--steps", type=int, default=None, help="override the horizon")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--no-loss", action="store_true", help="time value-and-grad only")
+    p.add_argument("--loss", action="store_true", help="time the loss of the manipulation tasks too (skipped by default)")
     p.add_argument("--once", action="store_true", help="one call per batch, compile time included (for huge batches)")
     args = p.parse_args()
     names = args.tasks or tasks.names()
@@ -70,7 +72,8 @@ def main():
         repeat = 1 if heavy else args.repeat
         for b in batches:
             X = jnp.asarray(rng.uniform(-1, 1, (b, t.dim)), jnp.float32)
-            tl = float("nan") if (args.no_loss or heavy) else timeit(t.batch_loss, X, repeat, warm=not args.once)
+            skip_loss = args.no_loss or (heavy and not args.loss)
+            tl = float("nan") if skip_loss else timeit(t.batch_loss, X, repeat, warm=not args.once)
             tg = timeit(t.batch_value_and_grad, X, repeat, warm=not args.once)
             print(f"{name:16s} {b:6d} {b / tl:10.1f} {b / tg:10.1f} {tg:10.3f} {peak_rss_mb():9.0f}", flush=True)
 
