@@ -17,6 +17,10 @@ Rewritten when parts of the PBD step were materialised to steer XLA:CPU's fusion
 (``codescape.physics.xla``: the object's angle's cosine and sine, the buckling blocks in
 coordinates, the particle-environment projection): against the previous reference,
 float64 agreed to 7e-15 relative (losses 1e-16), float32 to 3e-6; locomotion unchanged.
+Rewritten when manipulation's batched paths moved to sub-batches of 10 designs per device
+(``vg_sub_batch``, new ``loss_sub_batch``): the 16 designs run as 10 + 6 on one device,
+a different compiled batch shape, so float32 moved by round-off (losses 3e-6, gradients
+1e-4 relative) and float64 by 1e-14; locomotion unchanged.
 
 With the jax version the reference was made with, they must be bit-identical; with
 another version (other compiled kernels), equal to float round-off over the short

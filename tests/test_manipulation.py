@@ -47,25 +47,32 @@ def test_no_contact_at_start_even_at_box_corners(name, rng):
 
 
 class _SubBatched(CustomTask):
-    """A nonlinear custom task whose value-and-grad runs in sub-batches of ``sb`` designs."""
+    """A nonlinear custom task whose loss and value-and-grad run in sub-batches of ``sb`` designs."""
 
     def __init__(self, sb: int):
         n = 12
         super().__init__(lambda x: jnp.sum(jnp.sin(3 * x) * x**2) + jnp.prod(jnp.cos(x)),
                          tasks.DesignSpace(-np.ones(n), np.ones(n), np.arange(n) < 6))
         self.vg_sub_batch = sb
+        self.loss_sub_batch = sb
 
 
-def test_sub_batched_value_and_grad_equals_one_batch(rng):
-    """``vg_sub_batch`` (manipulation's default is 25 designs) runs value-and-grad in
-    sequential sub-batches, the last one padded: the same numbers as one batch. The path
-    is the task base class's; manipulation's losses and gradients of random designs are
-    checked finite in ``test_registry.py`` and held fixed in ``test_golden.py``."""
+def test_sub_batched_loss_and_value_and_grad_equal_one_batch(rng):
+    """``vg_sub_batch`` and ``loss_sub_batch`` (manipulation's defaults: 10 designs) run
+    the batched paths in sequential sub-batches, the last one padded: the same numbers
+    as one batch. The path is the task base class's; manipulation's losses and gradients
+    of random designs are checked finite in ``test_registry.py`` and held fixed in
+    ``test_golden.py``."""
     X = jnp.asarray(rng.uniform(-1, 1, (13, 12)), jnp.float32)  # 5 + 5 + 3 (padded)
-    one, sub = _SubBatched(0).batch_value_and_grad(X), _SubBatched(5).batch_value_and_grad(X)
-    for a, b in zip(one, sub):
+    whole, parts = _SubBatched(0), _SubBatched(5)
+    for a, b in zip(whole.batch_value_and_grad(X), parts.batch_value_and_grad(X)):
         assert b.shape == a.shape
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-6, atol=1e-6)
+    a, b = whole.batch_loss(X), parts.batch_loss(X)
+    assert b.shape == a.shape == (13,)
+    np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-6, atol=1e-6)
+    with pytest.raises(ValueError, match="loss_sub_batch"):
+        tasks.make("manipulation_216", loss_sub_batch=-1)
 
 
 def test_gradients_match_finite_differences(x64, rng):

@@ -66,6 +66,9 @@ class Task:
       batch_multiple: per-device batch granularity of the batched paths.
       vg_sub_batch: value-and-grad in sequential sub-batches of this many
         designs per device (0: one batch); bounds reverse-mode memory.
+      loss_sub_batch: the batched loss in sequential sub-batches of this many
+        designs per device (0: one batch); a small batch keeps the engine's
+        arrays in cache (manipulation: ``docs/performance.md``).
     """
 
     name: str
@@ -75,6 +78,7 @@ class Task:
     worst_loss: float | None = None
     batch_multiple: int = 1
     vg_sub_batch: int = 0
+    loss_sub_batch: int = 0
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
@@ -99,7 +103,7 @@ class Task:
         object.__setattr__(self, key, value)
 
     def _freeze(self):
-        object.__setattr__(self, "_bl", BatchedFn(self._batch_loss, self.batch_multiple))
+        object.__setattr__(self, "_bl", BatchedFn(self._loss_blocks, self.batch_multiple))
         object.__setattr__(self, "_bvg", BatchedFn(self._value_and_grad, self.batch_multiple))
         object.__setattr__(self, "_cache", {})
         object.__setattr__(self, "_frozen", True)
@@ -139,7 +143,8 @@ class Task:
         call; rows are independent, so the gradient of the summed loss is each
         row's own gradient. With ``vg_sub_batch`` set, each device runs its
         share in sequential sub-batches (``lax.map`` over value-and-grad calls,
-        not differentiated through), so memory is that of one sub-batch.
+        not differentiated through), so memory is that of one sub-batch
+        (``loss_sub_batch`` does the same for :meth:`batch_loss`).
         """
         return self._bvg(self._check_batch(X))
 
@@ -148,6 +153,9 @@ class Task:
         program: the batched, device-sharded path of :meth:`batch_loss` /
         :meth:`batch_value_and_grad`, traceable (the compiled run loop uses it)."""
         return self._bvg.traced if with_grad else self._bl.traced
+
+    def _loss_blocks(self, X):
+        return _sub_batched(self._batch_loss, X, int(self.loss_sub_batch))
 
     def _value_and_grad(self, X):
         def block(X):
@@ -158,13 +166,7 @@ class Task:
             (_, losses), grads = jax.value_and_grad(total, has_aux=True)(X)
             return losses, grads
 
-        sb, b = int(self.vg_sub_batch), X.shape[0]
-        if not sb or b <= sb:
-            return block(X)
-        n = -(-b // sb)
-        Xp = jnp.concatenate([X, jnp.broadcast_to(X[:1], (n * sb - b, X.shape[1]))])
-        losses, grads = jax.lax.map(block, Xp.reshape(n, sb, X.shape[1]))
-        return losses.reshape(-1)[:b], grads.reshape(n * sb, -1)[:b]
+        return _sub_batched(block, X, int(self.vg_sub_batch))
 
     def confirm(self, X, chunk: int = 8) -> np.ndarray:
         """Float64 losses ``(B,)`` of designs ``X`` ``(B, dim)``, each evaluated alone.
@@ -307,3 +309,16 @@ def from_record(name: str, config: dict | None) -> Task:
     """Rebuild task ``name`` from the configuration a run recorded (``to_dict`` of its config)."""
     factory, cls = _get(name)
     return factory(ccfg.from_dict(cls, config))
+
+
+def _sub_batched(fn, X, sb: int):
+    """``fn(X)`` for ``X`` ``(b, dim)`` in sequential sub-batches of ``sb`` rows (``lax.map``;
+    the last one padded with copies of row 0); one call when ``sb`` is 0 or ``b <= sb``.
+    ``fn`` returns arrays (or a tuple of them) with the batch leading."""
+    b = X.shape[0]
+    if not sb or b <= sb:
+        return fn(X)
+    n = -(-b // sb)
+    Xp = jnp.concatenate([X, jnp.broadcast_to(X[:1], (n * sb - b, X.shape[1]))])
+    out = jax.lax.map(fn, Xp.reshape(n, sb, X.shape[1]))
+    return jax.tree_util.tree_map(lambda a: a.reshape((n * sb,) + a.shape[2:])[:b], out)

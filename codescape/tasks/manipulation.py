@@ -76,8 +76,10 @@ class ManipulationConfig:
     Memory of reverse mode: the state is stored every ``checkpoint_every``
     steps (``checkpoint_group > 1`` nests a second checkpoint level), and
     value-and-grad runs in sequential sub-batches of ``vg_sub_batch`` designs
-    per device: a batch of 500 peaked at 13.6 GB on two host devices at the
-    defaults (``docs/performance.md``).
+    per device; the loss likewise in sub-batches of ``loss_sub_batch``. Small
+    sub-batches are also faster here (the arrays stay in cache): 10 designs
+    per device against 25 gave 100 against 130 ms per design and 600 steps
+    (``docs/performance.md``).
 
     Attributes:
       steps: simulated positions ``T`` (``T - 1`` steps).
@@ -105,7 +107,8 @@ class ManipulationConfig:
     kappa_max: float | None = None
     checkpoint_every: int = 1
     checkpoint_group: int = 0
-    vg_sub_batch: int = 25
+    vg_sub_batch: int = 10
+    loss_sub_batch: int = 10
     diverged_loss: float = 100.0
     batch_multiple: int = 1
     physics: pbd.Config = field(default_factory=pbd.Config)
@@ -113,6 +116,9 @@ class ManipulationConfig:
     def __post_init__(self):
         if self.steps < 4 or self.n_envs < 1:
             raise ValueError(f"steps must be >= 4 and n_envs >= 1; got steps={self.steps}, n_envs={self.n_envs}")
+        for k in ("vg_sub_batch", "loss_sub_batch"):
+            if getattr(self, k) < 0:
+                raise ValueError(f"{k} must be >= 0 (0: one batch), got {getattr(self, k)}")
         if self.physics.wall - self.physics.radius < 5.85 + 0.55:
             raise ValueError(
                 f"wall must be >= {5.85 + 0.55 + self.physics.radius:.2f}: the box lets a finger reach |x| = 6.4"
@@ -168,6 +174,7 @@ class ManipulationTask(Task):
         self.worst_loss = float(cfg.diverged_loss)
         self.batch_multiple = int(cfg.batch_multiple)
         self.vg_sub_batch = int(cfg.vg_sub_batch)
+        self.loss_sub_batch = int(cfg.loss_sub_batch)
         self.space = self._space()
         self.model = pbd.Model(
             ladder=self.ladder,
