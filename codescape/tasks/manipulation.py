@@ -77,7 +77,7 @@ class ManipulationConfig:
     steps (``checkpoint_group > 1`` nests a second checkpoint level), and
     value-and-grad runs in sequential sub-batches of ``vg_sub_batch`` designs
     per device; the loss likewise in sub-batches of ``loss_sub_batch``. Small
-    sub-batches are also faster here (the arrays stay in cache): 10 designs
+    sub-batches are also faster here (most likely the arrays stay in cache): 10 designs
     per device against 25 gave 100 against 130 ms per design and 600 steps
     (``docs/performance.md``).
 
