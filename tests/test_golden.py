@@ -21,6 +21,10 @@ Rewritten when manipulation's batched paths moved to sub-batches of 10 designs p
 (``vg_sub_batch``, new ``loss_sub_batch``): the 16 designs run as 10 + 6 on one device,
 a different compiled batch shape, so float32 moved by round-off (losses 3e-6, gradients
 1e-4 relative) and float64 by 1e-14; locomotion unchanged.
+Rewritten when the object contacts were written in coordinates and the buckling
+triangle got a hand-written tangent rule (``pbd._triangle_correction``): losses
+bit-identical, gradients moved by round-off (float64 1e-15, float32 1e-6 relative);
+locomotion unchanged.
 
 With the jax version the reference was made with, they must be bit-identical; with
 another version (other compiled kernels), equal to float round-off over the short

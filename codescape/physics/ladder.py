@@ -13,7 +13,7 @@ import numpy as np
 
 from .xla import materialise
 
-__all__ = ["Ladder", "ellipse_sdf", "support_point", "cross2", "curvature", "rest_lengths"]
+__all__ = ["Ladder", "ellipse_sdf", "ellipse_sdf_xy", "support_point", "cross2", "curvature", "rest_lengths"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,8 +116,15 @@ def ellipse_sdf(p, c, theta, a, b):
     Returns:
       ``(d, n)``: ``(..., N)`` distances and ``(..., 2, N)`` unit normals (world).
     """
+    d, nx, ny = ellipse_sdf_xy(p[..., 0, :], p[..., 1, :], c, theta, a, b)
+    return d, jnp.stack([nx, ny], axis=-2)
+
+
+def ellipse_sdf_xy(px, py, c, theta, a, b):
+    """:func:`ellipse_sdf` of points given by their coordinates ``px``, ``py``
+    ``(..., N)``; returns ``(d, nx, ny)``, each ``(..., N)``."""
     co, si = rot(theta)
-    dx, dy = p[..., 0, :] - c[0], p[..., 1, :] - c[1]
+    dx, dy = px - c[0], py - c[1]
     qx, qy = co * dx + si * dy, -si * dx + co * dy
     ux, uy = qx / a, qy / b
     rho = jnp.sqrt(ux**2 + uy**2 + 1e-12)
@@ -125,8 +132,7 @@ def ellipse_sdf(p, c, theta, a, b):
     gn = jnp.sqrt(gx**2 + gy**2 + 1e-12)
     d = (rho - 1.0) * rho / gn
     nx_l, ny_l = gx / gn, gy / gn
-    n = jnp.stack([co * nx_l - si * ny_l, si * nx_l + co * ny_l], axis=-2)
-    return d, n
+    return d, co * nx_l - si * ny_l, si * nx_l + co * ny_l
 
 
 def support_point(c, theta, a, b, dx, dy):

@@ -41,7 +41,7 @@ import numpy as np
 from . import scan
 from .xla import materialise
 from .contact import contact_count, fingers_near, project_finger_contacts
-from .ladder import Ladder, cross2, curvature, ellipse_sdf, rest_lengths, support_point
+from .ladder import Ladder, cross2, curvature, ellipse_sdf_xy, rest_lengths, support_point
 
 __all__ = [
     "Config", "Model", "Params", "ObjectState", "State", "init", "step", "simulate", "trajectory", "torque_at",
@@ -278,24 +278,29 @@ def project_object_contacts(model: Model, cfg: Config, params: Params, state: St
     x, o, r, M = state.x, state.obj, cfg.radius, cfg.object_mass
     inertia = _inertia(cfg, params)
     fixed = _fixed(model.ladder)
-    dist, n = ellipse_sdf(p, c, th, params.a, params.b)  # (P, N), (P, 2, N)
+    # in coordinates: a (P, 2, N) broadcast or sum over the axis of 2 becomes a
+    # reduction in reverse mode, and XLA:CPU's library fusions of those were slow
+    px, py = p[:, 0], p[:, 1]
+    dist, nx, ny = ellipse_sdf_xy(px, py, c, th, params.a, params.b)  # (P, N) each
     pen = jnp.maximum(r - dist, 0.0) * (1 - fixed[:, 0, 0].astype(p.dtype))[:, None]
     s = contact_count(pen)
-    rx, ry = p[:, 0] - c[0], p[:, 1] - c[1]  # the lever to the particle: both impulses act there
-    rn = cross2(rx, ry, n[:, 0], n[:, 1])
+    rx, ry = px - c[0], py - c[1]  # the lever to the particle: both impulses act there
+    rn = cross2(rx, ry, nx, ny)
     lam = pen / (1.0 + s * (1.0 / M + rn**2 / inertia))
     # friction: tangential motion of the particle relative to the object's point under it
-    rel = (p - x) - ((c - o.c)[None] + (th - o.theta)[None, None] * jnp.stack([-ry, rx], axis=1))
-    reln = jnp.sum(rel * n, axis=1)
-    tang = rel - reln[:, None] * n
-    tnorm = jnp.sqrt(jnp.sum(tang**2, axis=1) + 1e-12)
-    tdir = tang / tnorm[:, None]
-    rt = cross2(rx, ry, tdir[:, 0], tdir[:, 1])
+    dth = th - o.theta
+    relx = (px - x[:, 0]) - ((c[0] - o.c[0]) - dth * ry)
+    rely = (py - x[:, 1]) - ((c[1] - o.c[1]) + dth * rx)
+    reln = relx * nx + rely * ny
+    tx, ty = relx - reln * nx, rely - reln * ny
+    tnorm = jnp.sqrt(tx**2 + ty**2 + 1e-12)
+    tdx, tdy = tx / tnorm, ty / tnorm
+    rt = cross2(rx, ry, tdx, tdy)
     lam_t = jnp.minimum(tnorm, cfg.friction * pen) / (1.0 + s * (1.0 / M + rt**2 / inertia))
-    impulse = lam[:, None] * n - lam_t[:, None] * tdir  # (P, 2, N), on the particles
-    dc = -jnp.sum(impulse, axis=0) / M
-    dth = -jnp.sum(lam * rn - lam_t * rt, axis=0) / inertia
-    return p + impulse, c + dc, th + dth
+    ix, iy = lam * nx - lam_t * tdx, lam * ny - lam_t * tdy  # (P, N) each, on the particles
+    dc = -jnp.stack([jnp.sum(ix, axis=0), jnp.sum(iy, axis=0)]) / M
+    dtheta = -jnp.sum(lam * rn - lam_t * rt, axis=0) / inertia
+    return p + jnp.stack([ix, iy], axis=1), c + dc, th + dtheta
 
 
 def project_particle_environment(model: Model, cfg: Config, state: State, p):
@@ -375,17 +380,56 @@ def _block_corrections(w_near, w_far, sgn, floor, Ln, Lf, Rn, Rf):
     ``w_far``: inverse masses of the rungs."""
     corr = []
     for j, verts in enumerate(((Ln, Rn, Lf), (Rn, Rf, Lf))):
-        (x1, y1), (x2, y2), (x3, y3) = verts
         ws = (w_near, w_near, w_far) if j == 0 else (w_near, w_far, w_far)
-        s = sgn[:, :, j]
-        area = 0.5 * cross2(x2 - x1, y2 - y1, x3 - x1, y3 - y1)
-        C = s * area - floor[:, :, j]
-        gs = [(0.5 * (y2 - y3) * s, 0.5 * (x3 - x2) * s), (0.5 * (y3 - y1) * s, 0.5 * (x1 - x3) * s),
-              (0.5 * (y1 - y2) * s, 0.5 * (x2 - x1) * s)]
-        denom = sum(w * (gx**2 + gy**2) for w, (gx, gy) in zip(ws, gs)) + 1e-12
-        lam = jnp.where(C < 0, -C / denom, 0.0)
-        corr.append([((w * lam) * gx, (w * lam) * gy) for w, (gx, gy) in zip(ws, gs)])
+        out = _triangle_correction(ws, sgn[:, :, j], floor[:, :, j], *(c for v in verts for c in v))
+        corr.append([out[0:2], out[2:4], out[4:6]])
     return corr
+
+
+def _triangle_gradients(s, x1, y1, x2, y2, x3, y3):
+    """``s`` x the gradient of the signed area with respect to each vertex (linear in the
+    coordinates, so the same function maps tangents)."""
+    return ((0.5 * (y2 - y3) * s, 0.5 * (x3 - x2) * s), (0.5 * (y3 - y1) * s, 0.5 * (x1 - x3) * s),
+            (0.5 * (y1 - y2) * s, 0.5 * (x2 - x1) * s))
+
+
+def _triangle_primal(ws, s, fl, x1, y1, x2, y2, x3, y3):
+    gs = _triangle_gradients(s, x1, y1, x2, y2, x3, y3)
+    C = s * 0.5 * cross2(x2 - x1, y2 - y1, x3 - x1, y3 - y1) - fl
+    denom = sum(w * (gx**2 + gy**2) for w, (gx, gy) in zip(ws, gs)) + 1e-12
+    lam = jnp.where(C < 0, -C / denom, 0.0)
+    out = tuple(c for w, (gx, gy) in zip(ws, gs) for c in ((w * lam) * gx, (w * lam) * gy))
+    return out, (gs, C, denom, lam)
+
+
+@jax.custom_jvp
+def _triangle_correction(ws, s, fl, x1, y1, x2, y2, x3, y3):
+    """One triangle's minimum-area correction of its three vertices, ``(dx1, dy1, ..., dy3)``:
+    ``C = s A - floor``, ``lambda = -C / sum_i w_i |g_i|^2`` where ``C < 0`` (else 0),
+    ``dv_i = w_i lambda g_i`` with ``g_i = s dA/dv_i``; ``s`` is the sign of the rest area
+    (no derivative), ``ws`` the three inverse masses (constants).
+
+    The tangent rule is written out: ``dC = sum_k g_k . dv_k - dfloor``,
+    ``dD = 2 sum_i w_i g_i . dg_i``, ``dlambda = (-dC - lambda dD) / D`` (where
+    ``C < 0``) and ``d(dv_i) = w_i (dlambda g_i + lambda dg_i)``. Reverse mode
+    transposes it; it shares ``lambda``'s cotangent among the six outputs where
+    differentiating the expressions re-derived it per output (``docs/performance.md``).
+    """
+    return _triangle_primal(ws, s, fl, x1, y1, x2, y2, x3, y3)[0]
+
+
+@_triangle_correction.defjvp
+def _triangle_correction_jvp(primals, tangents):
+    ws, s, fl, *xy = primals
+    _, _, dfl, *dxy = tangents
+    out, (gs, C, denom, lam) = _triangle_primal(ws, s, fl, *xy)
+    dgs = _triangle_gradients(s, *dxy)
+    dC = sum(gx * dxy[2 * k] + gy * dxy[2 * k + 1] for k, (gx, gy) in enumerate(gs)) - dfl
+    dD = 2 * sum(w * (gx * dgx + gy * dgy) for w, (gx, gy), (dgx, dgy) in zip(ws, gs, dgs))
+    dlam = jnp.where(C < 0, (-dC - lam * dD) / denom, 0.0)
+    dout = tuple(c for w, (gx, gy), (dgx, dgy) in zip(ws, gs, dgs)
+                 for c in (w * (dlam * gx + lam * dgx), w * (dlam * gy + lam * dgy)))
+    return out, dout
 
 
 def step(model: Model, cfg: Config, params: Params, state: State, t) -> State:
