@@ -225,3 +225,24 @@ def test_structured_springs_and_buckling_equal_the_indexed_forms(x64, nb, rng):
     want = _reference_buckling(lad, cfg, rest_area, x)
     assert float(jnp.abs(want - x).max()) > 0.1  # the projection acts
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+def test_buckling_tangent_rule_equals_the_derivative_of_the_indexed_form(x64, rng):
+    """The buckling triangle's hand-written tangent rule (``pbd._triangle_correction``)
+    gives the derivatives that JAX takes of the indexed form: forward mode and reverse
+    mode, with respect to the positions and the rest areas (the floor), float64."""
+    from codescape.physics import pbd
+    lad, N = ladder.Ladder(nb=5), 3
+    x = jnp.asarray(rng.normal(size=(lad.n_particles, 2, N)))
+    rest_area = jnp.asarray(rng.normal(size=(4 * lad.nb, N)))
+    cfg = pbd.Config()
+    model = pbd.Model(ladder=lad, keyframe_steps=np.array([1]), upper=1, torque_start=0, torque_every=1)
+    got = lambda x, a: pbd.project_buckling(model, cfg, pbd.Params(*([None] * 8), rest_area=a), x)
+    want = lambda x, a: _reference_buckling(lad, cfg, a, x)
+    tx, ta = jnp.asarray(rng.normal(size=x.shape)), jnp.asarray(rng.normal(size=rest_area.shape))
+    (_, jg), (_, jw) = jax.jvp(got, (x, rest_area), (tx, ta)), jax.jvp(want, (x, rest_area), (tx, ta))
+    assert float(jnp.abs(jw - tx).max()) > 0.1  # the projection's derivative is not the identity
+    np.testing.assert_allclose(jg, jw, rtol=1e-10, atol=1e-10)
+    ct = jnp.asarray(rng.normal(size=x.shape))
+    for vg, vw in zip(jax.vjp(got, x, rest_area)[1](ct), jax.vjp(want, x, rest_area)[1](ct)):
+        np.testing.assert_allclose(vg, vw, rtol=1e-10, atol=1e-10)
