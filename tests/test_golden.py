@@ -22,7 +22,7 @@ Rewritten when manipulation's batched paths moved to sub-batches of 10 designs p
 a different compiled batch shape, so float32 moved by round-off (losses 3e-6, gradients
 1e-4 relative) and float64 by 1e-14; locomotion unchanged.
 Rewritten when the object contacts were written in coordinates and the buckling
-triangle got a hand-written tangent rule (``pbd._triangle_correction``): losses
+triangle got a hand-written tangent rule (``physics.buckling.triangle_correction``): losses
 bit-identical, gradients moved by round-off (float64 1e-15, float32 1e-6 relative);
 locomotion unchanged.
 

@@ -228,7 +228,7 @@ def test_structured_springs_and_buckling_equal_the_indexed_forms(x64, nb, rng):
 
 
 def test_buckling_tangent_rule_equals_the_derivative_of_the_indexed_form(x64, rng):
-    """The buckling triangle's hand-written tangent rule (``pbd._triangle_correction``)
+    """The buckling triangle's hand-written tangent rule (``physics.buckling.triangle_correction``)
     gives the derivatives that JAX takes of the indexed form: forward mode and reverse
     mode, with respect to the positions and the rest areas (the floor), float64."""
     from codescape.physics import pbd
