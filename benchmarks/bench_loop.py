@@ -7,8 +7,7 @@ population, best of ``--repeat`` calls after a compile call, on random designs
 the designs, diverging ones cost more); then ``optimize``
 for ``--iterations`` iterations with the compiled loop, the step-by-step loop,
 and the default loop with float64 confirmation, each timed on a second run
-(the first compiles); the compiled loop only where
-:func:`codescape.devices.whole_programs_ok` (one device, or not XLA:CPU). Prints
+(the first compiles). Prints
 evaluations per second and each loop's share of the ``own`` rate.
 
     XLA_FLAGS=--xla_force_host_platform_device_count=2 python benchmarks/bench_loop.py
@@ -30,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import codescape as cs
-from codescape import devices, optim, tasks
+from codescape import optim, tasks
 
 
 def bare_rate(task, uses_grad: bool, population: int, repeat: int, X=None) -> float:
@@ -80,7 +79,6 @@ def main():
           f"devices: {len(jax.devices())} x {jax.devices()[0].platform}; jax {jax.__version__}")
     print(f"{'task':16s} {'algo':13s} {'bare/s':>9s} {'own/s':>9s} {'loop/s':>9s} {'share':>6s} {'step/s':>9s} "
           f"{'share':>6s} {'+conf/s':>9s} {'share':>6s}   (shares of own/s)")
-    whole = devices.whole_programs_ok()
     for name in args.tasks:
         cfg = {k: v for k, v in (("steps", args.steps), ("n_envs", args.n_envs)) if v is not None}
         task = tasks.make(name, **cfg)
@@ -89,9 +87,7 @@ def main():
             uses_grad = optim.make(algo).uses_grad
             bare = bare_rate(task, uses_grad, pop, args.repeat)
             own = bare_rate(task, uses_grad, pop, args.repeat, last_designs(task, algo, args.iterations))
-            # the compiled loop only where one whole program is safe (several
-            # XLA:CPU host devices deadlock, see codescape.devices.whole_programs_ok)
-            comp = loop_rate(task, algo, args.iterations, confirm=False, compiled_loop=True) if whole else float("nan")
+            comp = loop_rate(task, algo, args.iterations, confirm=False, compiled_loop=True)
             step = loop_rate(task, algo, args.iterations, confirm=False, compiled_loop=False)
             conf = loop_rate(task, algo, args.iterations, confirm=True)  # what optimize does by default
             print(f"{name:16s} {algo:13s} {bare:9.1f} {own:9.1f} {comp:9.1f} {comp / own:6.0%} {step:9.1f} "

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
-__all__ = ["BatchedFn", "batch_mesh", "whole_programs_ok", "enable_compilation_cache"]
+__all__ = ["BatchedFn", "batch_mesh", "batched_lapack_ok", "enable_compilation_cache"]
 
 
 def enable_compilation_cache(path=None, min_compile_seconds: float = 1.0) -> str | None:
@@ -39,15 +39,21 @@ def batch_mesh(devices=None) -> Mesh:
     return Mesh(np.array(devices), ("batch",))
 
 
-def whole_programs_ok(devices=None) -> bool:
-    """Whether one jitted program may hold both a sharded evaluation and an
-    optimiser's update (the compiled run loop).
+def batched_lapack_ok(devices=None) -> bool:
+    """Whether a program that runs on ``devices`` may call LAPACK on a batch of
+    matrices at once (a ``vmap``ped ``jnp.linalg`` call).
 
-    False on XLA:CPU with more than one host device: there, a program holding
-    the sharded value-and-grad and GC-PFO's ``tell`` never returns (both
-    threads idle; seen with jax 0.10.2 for every GC-PFO variant, not for PFO,
-    SGD, Adam, CMA-ES or GA). The run loop then evaluates each iteration as
-    its own sharded call (``docs/performance.md``).
+    False on XLA:CPU with more than one host device. There the batched LAPACK
+    kernels spread their matrices over the intra-op thread pool and wait for
+    them, but in a program that runs on several host devices every thread of
+    that pool (one per core) is already running one device's part of the
+    program, so the wait never ends: both threads idle, the program never
+    returns (seen with jax 0.10.2, traced with gdb to
+    ``SingularValueDecompositionKernel`` -> ``ParallelBatchMap`` ->
+    ``BlockingCounter::Wait`` on both device threads; ``docs/performance.md``).
+    Code that runs inside the compiled run loop decomposes its matrices one at
+    a time there: GC-PFO always (``optim.pfo``), ``optimize_many``'s ``ask``
+    and ``tell`` over its runs where this is False.
     """
     devices = jax.devices() if devices is None else list(devices)
     return len(devices) == 1 or devices[0].platform != "cpu"
@@ -112,8 +118,8 @@ class BatchedFn:
         out = self._jit(X)
         if self._sharding is not None:
             # Hand back single-device arrays: downstream code (the optimisers'
-            # tell, with SVDs and sampling) then never runs as a multi-device
-            # program, which on XLA:CPU host devices was seen to deadlock.
+            # tell, with SVDs and sampling) then runs as a one-device program,
+            # where batched LAPACK calls are safe (batched_lapack_ok).
             out = jax.device_put(out, self.mesh.devices.flat[0])
         if bp != b:
             out = jax.tree_util.tree_map(lambda a: a[:b], out)

@@ -1,5 +1,6 @@
 """Several XLA:CPU host devices (what the ``codescape`` command sets up on a laptop):
-the run loop must not hang there and must give the one-device numbers' structure."""
+the compiled run loop must not hang there (batched LAPACK calls,
+``devices.batched_lapack_ok``) and must give the one-device numbers' structure."""
 
 import os
 import subprocess
@@ -9,14 +10,23 @@ import textwrap
 from codescape import devices
 
 SCRIPT = textwrap.dedent("""
-    import jax, numpy as np
+    import jax, jax.numpy as jnp, numpy as np
     import codescape as cs
     from codescape import devices
-    assert len(jax.devices()) == 2 and not devices.whole_programs_ok()
+    from codescape.optim import pfo
+    assert len(jax.devices()) == 2 and not devices.batched_lapack_ok()
+    # the root cause: ten SVDs in a program that runs on both host devices
+    # (one batched LAPACK call here never returned; one call per matrix does)
+    ev = devices.BatchedFn(lambda X: jax.grad(lambda X: jnp.sum(jnp.sin(X) ** 2))(X))
+    prog = jax.jit(lambda X: jax.vmap(pfo._thin_svd)(ev.traced(X).reshape(10, 25, 84)))
+    jax.block_until_ready(prog(jnp.ones((250, 84))))
     t = cs.tasks.make("locomotion_84", steps=30)
-    r = cs.optimize(t, "gc-pfo", budget=500, seed=0, population=100, particles=50)
-    m = cs.optimize_many(t, "gc-pfo", seeds=[0, 1], budget=500, population=100, particles=50)
-    assert np.isfinite(r.best_loss) and len(m) == 2
+    # GC-PFO's ten regions in the compiled loop (the default)
+    r = cs.optimize(t, "gc-pfo", budget=500, seed=0)
+    # vmapped tells run one run after another here (CMA-ES's eigendecomposition)
+    c = cs.optimize_many(t, "cma-es", seeds=[0, 1, 2], budget=500)
+    m = cs.optimize_many(t, "gc-pfo", seeds=[0, 1], budget=500)
+    assert np.isfinite(r.best_loss) and len(m) == 2 and all(np.isfinite(x.best_loss) for x in c)
     # same first iteration up to float32 batch effects (later ones part: chaotic dynamics)
     a, b = m[0].history[0]["best_loss"], r.history[0]["best_loss"]
     assert abs(a - b) <= 1e-4 * abs(b), (a, b)
@@ -24,13 +34,13 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
-def test_gc_pfo_runs_on_two_host_devices():
+def test_compiled_loop_runs_on_two_host_devices():
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
-    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=400)
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
 
 
-def test_one_device_allows_whole_programs():
+def test_one_device_allows_batched_lapack():
     import jax
 
-    assert devices.whole_programs_ok(jax.devices()[:1])
+    assert devices.batched_lapack_ok(jax.devices()[:1])

@@ -22,9 +22,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import devices
 from .base import sanitized
 
-__all__ = ["chunk_program", "many_program", "many_step", "Carry", "iteration_outputs"]
+__all__ = ["chunk_program", "many_program", "many_step", "per_run", "Carry", "iteration_outputs"]
 
 _PROGRAMS: dict[tuple, Any] = {}
 
@@ -121,11 +122,22 @@ def unstack(outs) -> list[dict]:
     return [jax.tree_util.tree_map(lambda a: a[i], {k: v for k, v in outs.items() if k != "valid"}) for i in range(n)]
 
 
+def per_run(fn, batched: bool):
+    """``fn`` over the runs' leading axis: ``vmap`` or, where batched LAPACK
+    calls are unsafe (:func:`codescape.devices.batched_lapack_ok`), ``lax.map``
+    (one run after another, so e.g. CMA-ES's eigendecomposition stays one matrix
+    per call; the same numbers)."""
+    if batched:
+        return jax.vmap(fn)
+    return lambda *args: jax.lax.map(lambda a: fn(*a), args)
+
+
 def many_program(task, algo, plan, chunk: int, K: int, runs: int):
     """Like :func:`chunk_program` for ``runs`` independent runs in lockstep (no
     restarts): ``ask``/``tell`` vmapped over the runs' stacked states, every
     run's population in one sharded evaluation batch of ``runs x population``."""
-    key = ("many", id(task), algo.static(), plan.population, chunk, K, runs)
+    batched = devices.batched_lapack_ok()
+    key = ("many", id(task), algo.static(), plan.population, chunk, K, runs, batched)
     if key in _PROGRAMS and _PROGRAMS[key][0] is task:
         return _PROGRAMS[key][1]
     a = algo.static()
@@ -134,13 +146,13 @@ def many_program(task, algo, plan, chunk: int, K: int, runs: int):
 
     def iterate(states, its, roots):
         keys = jax.vmap(jax.random.fold_in)(roots, its)
-        X, states = jax.vmap(a.ask)(keys, states)  # (runs, P, n)
+        X, states = per_run(a.ask, batched)(keys, states)  # (runs, P, n)
         Xe = jnp.clip(X, -1.0, 1.0)
         flat = Xe.reshape(-1, Xe.shape[-1])
         L, G = sanitized(evaluate(flat), a.uses_grad)
         G = None if G is None else G.reshape(X.shape)
         L = L.reshape(X.shape[:2])
-        states = jax.vmap(a.tell)(states, X, L, G)
+        states = per_run(a.tell, batched)(states, X, L, G)
         outs = jax.vmap(lambda x, l, s: iteration_outputs(x, l, K, False, a.diagnostics(s)))(Xe, L, states)
         return states, its + 1, outs
 
@@ -169,9 +181,9 @@ def many_program(task, algo, plan, chunk: int, K: int, runs: int):
 
 def many_step(task, algo, plan, K: int, runs: int):
     """One iteration of :func:`many_program`'s runs with the evaluation as its
-    own sharded call (for devices where one whole program may deadlock,
-    :func:`codescape.devices.whole_programs_ok`): ``fn(states, its, roots) ->
-    (states, its, outputs)``, ``outputs`` with a leading axis of one iteration."""
+    own sharded call (``optimize_many(compiled_loop=False)``, as the study's
+    packs run): ``fn(states, its, roots) -> (states, its, outputs)``,
+    ``outputs`` with a leading axis of one iteration."""
     key = ("many-step", id(task), algo.static(), plan.population, K, runs)
     if key in _PROGRAMS and _PROGRAMS[key][0] is task:
         return _PROGRAMS[key][1]

@@ -33,7 +33,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import devices
 from .. import io as cio
 from ..config import to_dict
 from ..runs import RunDir
@@ -332,14 +331,15 @@ def optimize(
       compiled_loop: run the iterations between two checkpoints as one jitted
         program (:mod:`codescape.optim.compiled`); ``False`` runs ask,
         evaluation and tell as separate calls (the reference; same results).
-        ``None`` (default): compiled unless the devices are several XLA:CPU
-        host devices, where such a program can deadlock
-        (:func:`codescape.devices.whole_programs_ok`).
+        ``None`` (default): compiled. (A custom algorithm whose ``tell``
+        calls ``jnp.linalg`` on a batch of matrices hangs in the compiled loop
+        on several XLA:CPU host devices, :func:`codescape.devices.batched_lapack_ok`;
+        decompose one matrix at a time there, or pass ``False``.)
       **hparams: algorithm hyperparameters (e.g. ``sigma=0.2``).
     """
     plan = _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, dict(hparams))
     if compiled_loop is None:
-        compiled_loop = devices.whole_programs_ok()
+        compiled_loop = True
     record = {**plan.record(), "confirm": bool(confirm), "archive_size": int(archive_size)}
     if confirm_points != 12:  # recorded only when changed, so older run directories still resume
         record["confirm_points"] = int(confirm_points)

@@ -20,7 +20,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import devices
 from ..runs import RunDir
 from . import compiled
 from .archive import Archive, confirmation_points
@@ -37,7 +36,8 @@ def run_name(seed: int, hp: dict) -> str:
 
 def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budget: int | None = None, *,
                   population: int | None = None, out=None, checkpoint_every: int = 5, progress: bool = False,
-                  confirm: bool = True, archive_size: int = 16, **fixed) -> list[Result]:
+                  confirm: bool = True, archive_size: int = 16, compiled_loop: bool = True,
+                  **fixed) -> list[Result]:
     """Run ``seeds x product(hparams values)`` independent runs of ``algo`` as one program.
 
     Args:
@@ -50,6 +50,10 @@ def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budg
       out: a directory; each run writes ``out/<run_name>/`` (record, history,
         best) at the end.
       checkpoint_every: iterations per compiled chunk (progress in between).
+      compiled_loop: run ``checkpoint_every`` iterations of every run as one
+        jitted program (default); ``False`` evaluates each iteration as its
+        own sharded call between jitted ``ask`` and ``tell`` (what the study's
+        packs do: one compiled evaluation then serves every configuration).
       **fixed: hyperparameters shared by every run.
 
     Returns:
@@ -82,7 +86,7 @@ def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budg
     roots = jnp.stack([jax.random.fold_in(jax.random.PRNGKey(p.seed), 2) for p in plans])
     lss = [LoopState(best_x=np.full(dim, np.nan), archive=Archive(K, dim) if confirm else None) for _ in plans]
     points = confirmation_points(plan0.population, plan0.budget)
-    whole = devices.whole_programs_ok()
+    whole = bool(compiled_loop)
     prog = compiled.many_program(task, base, plan0, checkpoint_every, K, R) if whole else None
     step = None if whole else compiled.many_step(task, base, plan0, K, R)
     bar = Progress(plan0.total_iterations * plan0.population * R, progress)

@@ -135,6 +135,27 @@ def resampling_probabilities(losses, tau, scaling: str = "raw"):
     return jax.nn.softmax(logits, axis=-1)
 
 
+@jax.custom_batching.custom_vmap
+def _thin_svd(G):
+    """``(s, vt)`` of the thin SVD of one matrix, one LAPACK call per matrix.
+
+    Under ``vmap`` the matrices are decomposed one after another
+    (``lax.map``), never as one batched call: XLA:CPU's batched LAPACK kernel
+    spreads its matrices over the intra-op thread pool and waits for them, and
+    in a program that runs on several host devices every pool thread is already
+    busy running a device, so that wait never ends (the deadlock of the
+    compiled run loop on two host devices, ``docs/performance.md``). The
+    numbers are the same: the batched kernel runs the same routine per matrix.
+    """
+    _, s, vt = jnp.linalg.svd(G, full_matrices=False)
+    return s, vt
+
+
+@_thin_svd.def_vmap
+def _thin_svd_vmap(axis_size, in_batched, G):
+    return jax.lax.map(_thin_svd, G), (True, True)
+
+
 def gradient_eigenpairs(G):
     """Eigenpairs of ``C = G^T G / P`` (Eqs. (3) and (4)) from the thin SVD of ``G`` (``(P, n)``).
 
@@ -146,7 +167,7 @@ def gradient_eigenpairs(G):
     P = G.shape[0]
     # Eq. (3): C = 1/P sum_j g_j g_j^T = (G / sqrt(P))^T (G / sqrt(P));
     # Eq. (4): C = V Lambda V^T with V = vt^T and Lambda = s^2 (descending)
-    _, s, vt = jnp.linalg.svd(G / jnp.sqrt(P), full_matrices=False)
+    s, vt = _thin_svd(G / jnp.sqrt(P))
     return s**2, vt.T
 
 
