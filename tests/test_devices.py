@@ -21,7 +21,7 @@ SCRIPT = textwrap.dedent("""
     prog = jax.jit(lambda X: jax.vmap(pfo._thin_svd)(ev.traced(X).reshape(10, 25, 84)))
     jax.block_until_ready(prog(jnp.ones((250, 84))))
     t = cs.tasks.make("locomotion_84", steps=30)
-    # GC-PFO's ten regions in the compiled loop (the default)
+    # GC-PFO's five regions (250 / 50 particles) in the compiled loop (the default)
     r = cs.optimize(t, "gc-pfo", budget=500, seed=0)
     # vmapped tells run one run after another here (CMA-ES's eigendecomposition)
     c = cs.optimize_many(t, "cma-es", seeds=[0, 1, 2], budget=500)
