@@ -9,7 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
-__all__ = ["BatchedFn", "batch_mesh", "batched_lapack_ok", "enable_compilation_cache"]
+__all__ = ["BatchedFn", "batch_mesh", "batched_lapack_ok", "blas_threads", "enable_compilation_cache",
+           "with_blas_threads"]
 
 
 def enable_compilation_cache(path=None, min_compile_seconds: float = 1.0) -> str | None:
@@ -31,6 +32,47 @@ def enable_compilation_cache(path=None, min_compile_seconds: float = 1.0) -> str
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_seconds))
     return str(path)
+
+
+def blas_threads(n=None):
+    """Limit the BLAS libraries' threads (OpenBLAS, MKL) while a run uses the CPU.
+
+    jaxlib's LAPACK kernels on CPU (the ``eigh`` of CMA-ES, GC-PFO's SVD) call
+    the OpenBLAS that SciPy ships, and NumPy has its own. OpenBLAS starts one
+    thread per core and, after a call, its threads keep spinning for a while
+    (about a tenth of a second) waiting for the next one. An XLA program that
+    starts in that time shares the cores with them: on 2 cores the evaluation
+    after a CMA-ES ``tell`` took 117 ms against 80 ms alone (Locomotion_84,
+    batch 250, two host devices; ``docs/performance.md``). The matrices of a
+    run are small (at most a few hundred rows), so one BLAS thread costs
+    nothing there.
+
+    A context manager (``threadpoolctl``): ``n`` threads inside (default
+    ``$CODESCAPE_BLAS_THREADS`` or 1), the previous limits restored on exit.
+    ``CODESCAPE_BLAS_THREADS=off`` leaves the libraries alone.
+    """
+    import contextlib
+    import os
+
+    n = os.environ.get("CODESCAPE_BLAS_THREADS", "1") if n is None else n
+    if str(n).lower() in ("off", "none", ""):
+        return contextlib.nullcontext()
+    import scipy.linalg  # noqa: F401  (loads SciPy's OpenBLAS, the one jaxlib's LAPACK calls)
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=int(n), user_api="blas")
+
+
+def with_blas_threads(fn: Callable) -> Callable:
+    """``fn`` run inside :func:`blas_threads` (the run loops are)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with blas_threads():
+            return fn(*args, **kwargs)
+
+    return wrapper
 
 
 def batch_mesh(devices=None) -> Mesh:

@@ -44,3 +44,30 @@ def test_one_device_allows_batched_lapack():
     import jax
 
     assert devices.batched_lapack_ok(jax.devices()[:1])
+
+
+def test_runs_limit_blas_threads_and_restore_them(monkeypatch):
+    # jaxlib's LAPACK (CMA-ES's eigh) runs on SciPy's OpenBLAS, whose idle threads spin and
+    # slow the next XLA program (devices.blas_threads); a run holds them at one thread
+    import scipy.linalg  # noqa: F401  (loads SciPy's OpenBLAS)
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import codescape
+
+    def blas():
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    task = codescape.tasks.make("locomotion_84", steps=10)
+    inside = []
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas()
+        assert any("scipy.libs" in path for path in before) and set(before.values()) == {2}
+        codescape.optimize(task, "cma-es", budget=32, population=16, confirm=False,
+                           callback=lambda row, X, L: inside.append(blas()))
+        assert blas() == before  # restored
+        assert inside and all(set(b.values()) == {1} and b.keys() == before.keys() for b in inside)
+        monkeypatch.setenv("CODESCAPE_BLAS_THREADS", "off")
+        inside.clear()
+        codescape.optimize(task, "cma-es", budget=32, population=16, confirm=False,
+                           callback=lambda row, X, L: inside.append(blas()))
+        assert inside and all(b == before for b in inside)

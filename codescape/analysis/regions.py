@@ -41,6 +41,7 @@ import numpy as np
 
 from .. import io as cio
 from ..config import to_dict
+from ..devices import with_blas_threads
 from ..runs import RunDir
 from .structure import (READINGS, components_for, contributions, effective_dimensionality, explained_variance,
                         gradient_covariance, gradient_tail, reweighted, spectrum)
@@ -176,6 +177,7 @@ def region_key(seed: int, r: int):
     return jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), 7), r)
 
 
+@with_blas_threads
 def sample_regions(
     task,
     n_regions: int = 1000,
@@ -187,6 +189,7 @@ def sample_regions(
     pfo_hparams: dict | None = None,
     progress: bool = False,
     stop_after: int | None = None,
+    compiled_loop: bool | None = None,
 ) -> RegionSet:
     """Sample ``n_regions`` regions along a PFO trajectory (module docstring).
 
@@ -202,6 +205,9 @@ def sample_regions(
       pfo_hparams: PFO hyperparameters (default: the paper's sigma = 0.2, P = 50).
       progress: print progress and an ETA to stderr.
       stop_after: stop (raise KeyboardInterrupt) after this many new regions.
+      compiled_loop: the PFO run's loop (:func:`~codescape.optim.optimize`; None:
+        its default, compiled). The study passes False, so that the PFO run
+        reuses the task's compiled batch evaluation.
     """
     from ..optim.loop import optimize
 
@@ -246,7 +252,7 @@ def sample_regions(
             best_l.append(float(L[j]))
 
         optimize(task, "pfo", budget=n_regions * population, seed=seed, population=population,
-                 callback=keep, **pfo_hparams)
+                 callback=keep, confirm=False, compiled_loop=compiled_loop, **pfo_hparams)
         means, pfo_losses = np.stack(best_x), np.asarray(best_l)
         if means_file is not None:
             cio.save_npz(means_file, means=means, losses=pfo_losses)

@@ -35,6 +35,7 @@ import numpy as np
 
 from .. import io as cio
 from ..config import to_dict
+from ..devices import with_blas_threads
 from ..runs import RunDir
 from ..tasks.base import Task
 from . import compiled
@@ -278,6 +279,7 @@ def _resume(run: RunDir, plan: RunPlan, archive_size: int):
     return ls, algo, state
 
 
+@with_blas_threads
 def optimize(
     task: Task,
     algo: str | Algorithm = "gc-pfo",
@@ -336,6 +338,9 @@ def optimize(
         on several XLA:CPU host devices, :func:`codescape.devices.batched_lapack_ok`;
         decompose one matrix at a time there, or pass ``False``.)
       **hparams: algorithm hyperparameters (e.g. ``sigma=0.2``).
+
+    The run limits the BLAS libraries to one thread
+    (:func:`codescape.devices.blas_threads`; ``CODESCAPE_BLAS_THREADS``).
     """
     plan = _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, dict(hparams))
     if compiled_loop is None:

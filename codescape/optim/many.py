@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..devices import with_blas_threads
 from ..runs import RunDir
 from . import compiled
 from .archive import Archive, confirmation_points
@@ -34,6 +35,7 @@ def run_name(seed: int, hp: dict) -> str:
     return "-".join([f"seed{seed}"] + [f"{k}={v}" for k, v in sorted(hp.items())])
 
 
+@with_blas_threads
 def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budget: int | None = None, *,
                   population: int | None = None, out=None, checkpoint_every: int = 5, progress: bool = False,
                   confirm: bool = True, archive_size: int = 16, compiled_loop: bool = True,

@@ -205,7 +205,8 @@ def _landscape(cell: Cell, d: Path, root: Path) -> dict:
     task = task_of(cell)
     rs = sample_regions(task, n_regions=int(cell.extra["regions"]), n_samples=int(cell.extra["samples"]),
                         seed=cell.seed, out=d, population=cell.population,
-                        pfo_hparams={"particles": int(cell.extra["particles"]), "sigma": float(cell.extra["sigma"])})
+                        pfo_hparams={"particles": int(cell.extra["particles"]), "sigma": float(cell.extra["sigma"])},
+                        compiled_loop=False)
     return {"regions": len(rs.rows)}
 
 

@@ -174,8 +174,9 @@ class Task:
         The canonical path for reported numbers: every design runs through the
         same compiled single-design program (``lax.map`` over batches of one,
         on one device) in float64, so its loss depends neither on the batch it
-        was found in nor on the device count. Rows are padded to a multiple of
-        ``chunk`` so repeated calls reuse one compilation.
+        was found in nor on the device count. The rows go through in calls of
+        ``chunk`` (the last one padded), so every call, whatever its number of
+        designs, reuses one compilation.
         """
         X = np.asarray(X, np.float64)
         if X.ndim != 2 or X.shape[1] != self.dim:
@@ -190,8 +191,9 @@ class Task:
             return jax.jit(lambda X: jax.lax.map(lambda x: self._batch_loss(x[None])[0], X))
 
         with jax.enable_x64(True):
-            fn = self._cached(("confirm", bp), build)
-            return np.asarray(fn(jnp.asarray(Xp, jnp.float64)), np.float64)[:b]
+            fn = self._cached(("confirm", int(chunk)), build)
+            out = [np.asarray(fn(jnp.asarray(Xp[i:i + chunk], jnp.float64)), np.float64) for i in range(0, bp, chunk)]
+        return np.concatenate(out)[:b]
 
     def rollout(self, x, frames: int | None = None):
         """The trajectory of one design, for rendering and analysis (task-specific).
