@@ -122,7 +122,9 @@ class GA(_Evosax):
         es = self._es(X.shape[1], state.params["sigma"])
         key, k = jax.random.split(state.key)
         Xk = self.keep(X)
-        first = es.init(k, Xk, losses, state.params["evosax"])
-        later, _ = es.tell(k, Xk, losses, state.es, state.params["evosax"])
-        es_state = jax.tree_util.tree_map(lambda a, b: jnp.where(state.generation == 0, a, b), first, later)
+        # evosax's init on the first generation's evaluated population, tell afterwards:
+        # a cond, so that only one of them runs (a select under vmap, as before)
+        es_state = jax.lax.cond(state.generation == 0,
+                                lambda: es.init(k, Xk, losses, state.params["evosax"]),
+                                lambda: es.tell(k, Xk, losses, state.es, state.params["evosax"])[0])
         return EvoState(es_state, state.params, key, state.generation + 1, state.x0)
