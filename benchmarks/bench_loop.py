@@ -1,17 +1,25 @@
 """Run-loop throughput against the bare batched evaluation, per algorithm and task.
 
-For every task and algorithm: the bare evaluation (``batch_value_and_grad`` for
-algorithms that use gradients, ``batch_loss`` otherwise) at the run's
-population, best of ``--repeat`` calls after a compile call, on random designs
-(``bare``) and on the designs of the run's last iteration (``own``: the cost depends on
-the designs, diverging ones cost more); then ``optimize``
-for ``--iterations`` iterations with the compiled loop, the step-by-step loop,
-and the default loop with float64 confirmation, each timed on a second run
-(the first compiles). Prints
-evaluations per second and each loop's share of the ``own`` rate.
+The share that matters is the loop's time against the time the evaluation alone
+takes for the very designs the loop evaluates. On a noisy machine the two must be
+timed side by side, so each algorithm is measured in paired rounds:
+
+1. a run of ``--iterations`` iterations (seed 1) with a callback records the
+   candidates of every iteration (they are deterministic for the seed);
+2. ``--rounds`` times, in turn: ``optimize`` with the loop under test, then the bare
+   evaluation (``batch_value_and_grad`` for algorithms that use gradients,
+   ``batch_loss`` otherwise) of those same batches, one call per iteration;
+3. the share of a round is the bare time over the loop time; the table gives the
+   median over rounds and its range, and the rates of the median round.
+
+Loops (``--loops``): ``compiled`` (the default loop), ``step`` (ask, evaluate and
+tell as separate calls) and ``conf`` (the compiled loop with float64 confirmation, the
+default of ``optimize``; with few iterations every iteration is a confirmation point,
+so it overstates what confirmation costs a real run). All compile before the rounds.
 
     XLA_FLAGS=--xla_force_host_platform_device_count=2 python benchmarks/bench_loop.py
-    python benchmarks/bench_loop.py --tasks manipulation_320 --steps 200 --n-envs 2 --algos gc-pfo
+    XLA_FLAGS=--xla_force_host_platform_device_count=2 python benchmarks/bench_loop.py \\
+        --tasks manipulation_320 --iterations 2 --rounds 2 --algos gc-pfo pfo
 
 ``--many`` also times ``optimize_many`` over ``--many`` seeds against as many
 single runs one at a time.
@@ -22,6 +30,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import statistics
 import time
 
 import jax
@@ -31,38 +40,54 @@ import numpy as np
 import codescape as cs
 from codescape import optim, tasks
 
-
-def bare_rate(task, uses_grad: bool, population: int, repeat: int, X=None) -> float:
-    if X is None:
-        X = np.random.default_rng(0).uniform(-1, 1, (population, task.dim))
-    X = jnp.asarray(X, jnp.float32)
-    fn = task.batch_value_and_grad if uses_grad else task.batch_loss
-    jax.block_until_ready(fn(X))
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(X))
-        best = min(best, time.perf_counter() - t0)
-    return population / best
+LOOPS = {"compiled": dict(confirm=False, compiled_loop=True),
+         "step": dict(confirm=False, compiled_loop=False),
+         "conf": dict(confirm=True, compiled_loop=True)}
 
 
-def loop_rate(task, algo: str, iterations: int, **kw) -> float:
-    pop = task.info.population
-    budget = iterations * pop
-    cs.optimize(task, algo, budget=budget, seed=0, checkpoint_every=iterations, **kw)  # compiles
+def run_designs(task, algo: str, iterations: int) -> list[np.ndarray]:
+    """The candidates of every iteration of the timed run (seed 1)."""
+    seen = []
+    cs.optimize(task, algo, budget=iterations * task.info.population, seed=1, confirm=False,
+                checkpoint_every=iterations, callback=lambda row, X, L: seen.append(np.asarray(X, np.float32)))
+    return seen
+
+
+def time_bare(fn, batches) -> float:
     t0 = time.perf_counter()
-    cs.optimize(task, algo, budget=budget, seed=1, checkpoint_every=iterations, **kw)
-    return budget / (time.perf_counter() - t0)
+    for X in batches:
+        jax.block_until_ready(fn(X))
+    return time.perf_counter() - t0
 
 
-def last_designs(task, algo: str, iterations: int):
-    """The candidates of a run's last iteration: the evaluation's cost depends on the
-    designs (diverging ones cost more on XLA:CPU), so the loop is also compared with the
-    bare evaluation of what it evaluates."""
-    seen = {}
-    cs.optimize(task, algo, budget=iterations * task.info.population, seed=1, confirm=False, compiled_loop=False,
-                callback=lambda row, X, L: seen.update(X=X))
-    return seen["X"]
+def time_loop(task, algo: str, iterations: int, seed: int, **kw) -> float:
+    t0 = time.perf_counter()
+    cs.optimize(task, algo, budget=iterations * task.info.population, seed=seed,
+                checkpoint_every=iterations, **kw)
+    return time.perf_counter() - t0
+
+
+def measure(task, algo: str, iterations: int, rounds: int, loops: list[str]) -> dict:
+    uses_grad = optim.make(algo).uses_grad
+    fn = task.batch_value_and_grad if uses_grad else task.batch_loss
+    batches = [jnp.asarray(X) for X in run_designs(task, algo, iterations)]
+    evals = len(batches) * task.info.population
+    time_bare(fn, batches[:1])  # compiles
+    for name in loops:
+        time_loop(task, algo, iterations, 0, **LOOPS[name])  # compiles
+    shares = {name: [] for name in loops}
+    rates = {name: [] for name in loops}
+    bare_rates = []
+    for _ in range(rounds):
+        for name in loops:
+            t_loop = time_loop(task, algo, iterations, 1, **LOOPS[name])
+            t_bare = time_bare(fn, batches)
+            shares[name].append(t_bare / t_loop)
+            rates[name].append(evals / t_loop)
+            bare_rates.append(evals / t_bare)
+    return {"bare": statistics.median(bare_rates),
+            **{name: (statistics.median(rates[name]), statistics.median(shares[name]),
+                      min(shares[name]), max(shares[name])) for name in loops}}
 
 
 def main():
@@ -70,28 +95,25 @@ def main():
     p.add_argument("--tasks", nargs="*", default=["locomotion_84", "locomotion_155"])
     p.add_argument("--algos", nargs="*", default=None)
     p.add_argument("--iterations", type=int, default=10)
+    p.add_argument("--rounds", type=int, default=5)
+    p.add_argument("--loops", nargs="*", default=["compiled"], choices=list(LOOPS))
     p.add_argument("--steps", type=int, default=None, help="override the horizon")
     p.add_argument("--n-envs", type=int, default=None, help="manipulation environments")
-    p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--many", type=int, default=0, help="also time optimize_many over this many seeds")
     args = p.parse_args()
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"devices: {len(jax.devices())} x {jax.devices()[0].platform}; jax {jax.__version__}")
-    print(f"{'task':16s} {'algo':13s} {'bare/s':>9s} {'own/s':>9s} {'loop/s':>9s} {'share':>6s} {'step/s':>9s} "
-          f"{'share':>6s} {'+conf/s':>9s} {'share':>6s}   (shares of own/s)")
+          f"devices: {len(jax.devices())} x {jax.devices()[0].platform}; jax {jax.__version__}; "
+          f"{args.iterations} iterations, {args.rounds} paired rounds")
+    head = " ".join(f"{name + '/s':>11s} {'share':>6s} {'range':>9s}" for name in args.loops)
+    print(f"{'task':16s} {'algo':13s} {'bare/s':>9s} {head}   (share: bare time of the same designs / loop time)")
     for name in args.tasks:
         cfg = {k: v for k, v in (("steps", args.steps), ("n_envs", args.n_envs)) if v is not None}
         task = tasks.make(name, **cfg)
         pop = task.info.population
         for algo in args.algos or optim.names():
-            uses_grad = optim.make(algo).uses_grad
-            bare = bare_rate(task, uses_grad, pop, args.repeat)
-            own = bare_rate(task, uses_grad, pop, args.repeat, last_designs(task, algo, args.iterations))
-            comp = loop_rate(task, algo, args.iterations, confirm=False, compiled_loop=True)
-            step = loop_rate(task, algo, args.iterations, confirm=False, compiled_loop=False)
-            conf = loop_rate(task, algo, args.iterations, confirm=True)  # what optimize does by default
-            print(f"{name:16s} {algo:13s} {bare:9.1f} {own:9.1f} {comp:9.1f} {comp / own:6.0%} {step:9.1f} "
-                  f"{step / own:6.0%} {conf:9.1f} {conf / own:6.0%}", flush=True)
+            m = measure(task, algo, args.iterations, args.rounds, args.loops)
+            cols = " ".join(f"{m[k][0]:11.1f} {m[k][1]:6.0%} {m[k][2]:4.0%}-{m[k][3]:<4.0%}" for k in args.loops)
+            print(f"{name:16s} {algo:13s} {m['bare']:9.1f} {cols}", flush=True)
         if args.many:
             algo = (args.algos or ["gc-pfo"])[0]
             seeds = list(range(args.many))

@@ -26,6 +26,7 @@ its own unclipped samples (CMA-ES's step size may then grow far beyond the box).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -36,6 +37,19 @@ from evosax.algorithms import CMA_ES, SimpleGA
 from .base import Algorithm, register
 
 __all__ = ["CMAES", "GA", "EvoState"]
+
+
+@functools.lru_cache(maxsize=64)
+def _evosax(cls, population: int, dim: int, sigma: float | None = None):
+    """One evosax object per configuration. evosax jits its methods with the object
+    as a static argument (hashed by identity), so a fresh object per call compiled
+    ``init`` again at every run start (0.12 s here, more than a CMA-ES iteration).
+    Built eagerly (``ensure_compile_time_eval``) so that no tracer is cached."""
+    with jax.ensure_compile_time_eval():
+        if sigma is None:
+            return cls(population_size=population, solution=jnp.zeros(dim))
+        std = jnp.asarray(sigma, jnp.float32)
+        return cls(population_size=population, solution=jnp.zeros(dim), std_schedule=lambda _: std)
 
 
 @jax.tree_util.register_dataclass
@@ -69,7 +83,7 @@ class CMAES(_Evosax):
     name: ClassVar[str] = "cma-es"
 
     def _es(self, dim):
-        return CMA_ES(population_size=self.population, solution=jnp.zeros(dim))
+        return _evosax(CMA_ES, self.population, int(dim))
 
     def init(self, key, dim: int, morphology=None) -> EvoState:
         es = self._es(dim)
@@ -104,7 +118,7 @@ class GA(_Evosax):
     def init(self, key, dim: int, morphology=None) -> EvoState:
         k_mean, k_pop, k_init, key = jax.random.split(key, 4)
         sigma = jnp.asarray(self.sigma, jnp.float32)
-        es = self._es(dim, sigma)
+        es = _evosax(SimpleGA, self.population, int(dim), float(self.sigma))  # init runs eagerly: cached
         params = es.default_params
         centre = self.uniform_start(k_mean, (dim,))
         x0 = self.keep(centre + sigma * jax.random.normal(k_pop, (self.population, dim)))
