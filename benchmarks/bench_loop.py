@@ -10,7 +10,7 @@ timed side by side, so each algorithm is measured in paired rounds:
    evaluation (``batch_value_and_grad`` for algorithms that use gradients,
    ``batch_loss`` otherwise) of those same batches, one call per iteration;
 3. the share of a round is the bare time over the loop time; the table gives the
-   median over rounds and its range, and the rates of the median round.
+   median over rounds and its range, and the median rates (evaluations per second).
 
 Loops (``--loops``): ``compiled`` (the default loop), ``step`` (ask, evaluate and
 tell as separate calls) and ``conf`` (the compiled loop with float64 confirmation, the
