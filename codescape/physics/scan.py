@@ -11,10 +11,12 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
+from .xla import materialise_state
+
 __all__ = ["simulate", "trajectory"]
 
 
-def simulate(step: Callable, state, n_steps: int, chunk: int = 2, group: int = 0):
+def simulate(step: Callable, state, n_steps: int, chunk: int = 2, group: int = 0, materialise: bool = True):
     """Apply ``state = step(state, t)`` for ``t = 0 .. n_steps - 1``; return the final state.
 
     Reverse mode stores the state once per chunk of ``chunk`` steps (the chunk is
@@ -22,6 +24,8 @@ def simulate(step: Callable, state, n_steps: int, chunk: int = 2, group: int = 0
     chunks are themselves grouped ``group`` at a time under a second
     checkpoint, so memory falls from ``n_steps / chunk`` stored states to about
     ``n_steps / (chunk * group) + group`` at the cost of one more forward pass.
+    ``materialise`` copies the state each chunk starts from into buffers of its
+    own (:func:`codescape.physics.xla.materialise_state`; the same numbers).
     """
     chunk = max(1, min(chunk, n_steps))
     n_chunks, rem = divmod(n_steps, chunk)
@@ -33,7 +37,9 @@ def simulate(step: Callable, state, n_steps: int, chunk: int = 2, group: int = 0
 
     @jax.checkpoint
     def chunk_fn(s, c):
-        return run(s, c * chunk, chunk)
+        # recomputed in reverse mode from the stored state: copied first, so that the
+        # slice of the stored states is not fused into the step (codescape.physics.xla)
+        return run(materialise_state(s) if materialise else s, c * chunk, chunk)
 
     def over_chunks(s, cs):
         return jax.lax.scan(lambda s, c: (chunk_fn(s, c), None), s, cs)[0]

@@ -21,7 +21,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-__all__ = ["materialise"]
+__all__ = ["materialise", "materialise_state"]
 
 
 def materialise(fn, *args):
@@ -32,3 +32,20 @@ def materialise(fn, *args):
     """
     leaf = jax.tree_util.tree_leaves(args)[0]
     return jax.lax.cond(jnp.all(leaf == leaf), fn, fn, *args)
+
+
+def materialise_state(state):
+    """``state``, copied into buffers of its own (:func:`materialise`).
+
+    For the state a checkpointed chunk of steps starts from. In reverse mode the
+    chunk is recomputed from its stored input, which the transposed scan reads
+    out of the stacked residuals with a ``dynamic-slice``; XLA:CPU fused that
+    slice into every consumer of the state, whose loops then ran as scalar code
+    (one fusion of the spring forces: 473 us against 94 us with the state
+    copied first). The copy is ``a + 0``: XLA removes an identity branch and
+    a ``copy``, not an addition (it makes a ``-0.0`` ``+0.0``, nothing else).
+    """
+    def copy(s):
+        return jax.tree_util.tree_map(lambda a: a + jnp.zeros((), a.dtype) if jnp.issubdtype(a.dtype, jnp.inexact) else a, s)
+
+    return materialise(copy, state)
