@@ -248,7 +248,7 @@ print(len(jax.devices()), repr(np.asarray(v).tolist()), repr(np.asarray(g).sum(1
     assert_close(a, b)
 
 
-def test_copying_the_chunk_state_changes_no_number(rng):
+def test_copying_the_chunk_state_changes_no_number(rng, monkeypatch):
     """``scan.simulate(materialise=True)`` (the default) copies the state each
     checkpointed chunk starts from, for XLA:CPU's fusion only: the loss and its
     gradient equal those without the copy, bit for bit (chunks of 1 and 3 steps)."""
@@ -256,19 +256,13 @@ def test_copying_the_chunk_state_changes_no_number(rng):
 
     t = tasks.make("locomotion_84", steps=40)
     X = jnp.asarray(rng.uniform(-1, 1, (2, t.dim)), jnp.float32)
+    simulate = scan.simulate
     for chunk in (1, 3):
         out = []
         for materialise in (False, True):
-            orig = scan.simulate
-
-            def patched(step, state, n, c=2, group=0, materialise=materialise):
-                return orig(step, state, n, chunk, group, materialise)
-
-            scan.simulate = patched
-            try:
-                out.append(jax.jit(jax.value_and_grad(lambda X: jnp.sum(t._batch_loss(X))))(X))
-            finally:
-                scan.simulate = orig
+            monkeypatch.setattr(scan, "simulate", lambda step, state, n, c=2, group=0, m=materialise, k=chunk:
+                                simulate(step, state, n, k, group, m))
+            out.append(jax.jit(jax.value_and_grad(lambda X: jnp.sum(t._batch_loss(X))))(X))
         (v0, g0), (v1, g1) = out
         assert np.isfinite(float(v0)) and np.abs(np.asarray(g0)).max() > 0
         np.testing.assert_array_equal(np.asarray(v1), np.asarray(v0))

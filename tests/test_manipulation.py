@@ -246,4 +246,3 @@ def test_buckling_tangent_rule_equals_the_derivative_of_the_indexed_form(x64, rn
     ct = jnp.asarray(rng.normal(size=x.shape))
     for vg, vw in zip(jax.vjp(got, x, rest_area)[1](ct), jax.vjp(want, x, rest_area)[1](ct)):
         np.testing.assert_allclose(vg, vw, rtol=1e-10, atol=1e-10)
-
