@@ -17,7 +17,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from golden_cases import CASES, designs  # noqa: E402
+from golden_cases import CASES, designs, machine  # noqa: E402
 
 from codescape import tasks  # noqa: E402
 
@@ -37,9 +37,15 @@ def main():
                 for k, v in compute(name, dtype).items():
                     out[f"{name}/{dtype}/{k}"] = v
     out["jax_version"] = np.asarray(jax.__version__)
+    out["machine"] = np.asarray(machine())
     path = Path(__file__).parent / "data" / "golden.npz"
+    if path.exists():  # what moved against the reference it replaces
+        old = np.load(path)
+        for k in sorted(k for k in out if "/" in k and k in old):
+            rel = np.abs(out[k] - old[k]).max() / max(np.abs(old[k]).max(), 1e-300)
+            print(f"{k:36s} max relative change {rel:.1e}")
     np.savez(path, **out)
-    print(f"wrote {path} ({len(out)} arrays, jax {jax.__version__})")
+    print(f"wrote {path} ({len(out)} arrays, jax {jax.__version__}, {out['machine']})")
 
 
 if __name__ == "__main__":

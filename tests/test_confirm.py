@@ -218,9 +218,10 @@ def test_optimize_many_equals_the_single_runs():
             one = cs.optimize(task, "gc-pfo", budget=600, seed=seed, sigma=sigma)
             m = many[i]
             assert m.algorithm.sigma == sigma and m.config["seed"] == seed
-            # the same path up to float32 batch effects (one shared evaluation batch)
-            np.testing.assert_allclose(m.column("iter_best_loss"), one.column("iter_best_loss"), atol=1e-6)
-            assert m.best_loss == pytest.approx(one.best_loss, abs=1e-6)
+            # the same path up to float32 batch effects (one shared evaluation batch): they
+            # grow over the iterations, to 1.9e-6 by the sixth on an AMD EPYC (AVX2)
+            np.testing.assert_allclose(m.column("iter_best_loss"), one.column("iter_best_loss"), atol=1e-5)
+            assert m.best_loss == pytest.approx(one.best_loss, abs=1e-5)
             i += 1
     with pytest.raises(ValueError, match="numeric hyperparameters only"):
         cs.optimize_many(task, "gc-pfo", seeds=[0], hparams={"cov_from": ["evaluated"]}, budget=200)

@@ -26,21 +26,28 @@ triangle got a hand-written tangent rule (``physics.buckling.triangle_correction
 bit-identical, gradients moved by round-off (float64 1e-15, float32 1e-6 relative);
 locomotion unchanged.
 
-With the jax version the reference was made with, they must be bit-identical; with
-another version (other compiled kernels), equal to float round-off over the short
-horizon.
+Rewritten on a second kind of machine (AMD EPYC with AVX2, no AVX-512; the reference
+had come from Intel Xeons): there float64 locomotion differed from the reference by
+round-off (losses 1.4e-15 and 5.7e-15, gradients 2e-13 and 3e-12 of their largest entry:
+the gaits' chaos grows round-off), everything else was bit-identical. The
+reference now records its machine (``golden_cases.machine``: the CPU model and its SIMD
+extensions), as XLA:CPU compiles for the host CPU.
+
+With the jax version and the machine the reference was made with, they must be
+bit-identical; with another version or on another CPU (other compiled kernels), equal
+to float round-off over the short horizon.
 """
 
 import jax
 import numpy as np
 import pytest
 
-from golden_cases import CASES
+from golden_cases import CASES, machine
 from make_golden import compute
 
 
 GOLDEN = np.load(__import__("pathlib").Path(__file__).parent / "data" / "golden.npz")
-SAME_JAX = str(GOLDEN["jax_version"]) == jax.__version__
+SAME_KERNELS = str(GOLDEN["jax_version"]) == jax.__version__ and str(GOLDEN.get("machine", "")) == machine()
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
@@ -50,8 +57,8 @@ def test_numerics_unchanged(name, dtype):
         got = compute(name, dtype)
     for k, v in got.items():
         want = GOLDEN[f"{name}/{dtype}/{k}"]
-        if SAME_JAX:
+        if SAME_KERNELS:
             np.testing.assert_array_equal(v, want, err_msg=f"{name}/{dtype}/{k}")
-        else:  # pragma: no cover - another jax
+        else:  # another jax or another CPU
             tol = 1e-9 if dtype == "float64" else 1e-3
             np.testing.assert_allclose(v, want, rtol=tol, atol=tol * np.abs(want).max(), err_msg=f"{name}/{dtype}/{k}")
