@@ -57,6 +57,7 @@ gradients as zeros, so they add nothing to C.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -96,7 +97,7 @@ class PFOState:
     Attributes:
       x: ``(R, P, n)`` particles (the candidates of the next ``ask``).
       iteration: iterations told so far in this (re)start.
-      hp: numeric hyperparameters.
+      hp: numeric hyperparameters, and the planned ``iterations`` of the schedules.
       morph: ``(n,)`` bool morphology mask (used by the no-P3 ablation).
       key: PRNG key for resampling and moves, split at every ``tell``.
       diag: per-region diagnostics of the last ``tell``, each ``(R,)``
@@ -249,7 +250,13 @@ class GCPFO(Algorithm):
             "kappa": jnp.asarray(self.kappa, dtype),
             "eps": jnp.asarray(self.eps, dtype),
             "init_spread": jnp.asarray(self.init_spread_value, dtype),
+            # the planned iterations of the schedules (Algorithm 1's tau_i, the no-P2 k_i): in the
+            # state, not the compiled program, so that every budget and restart shares one program
+            "iterations": jnp.asarray(self.iterations, dtype),
         }
+
+    def static(self) -> "GCPFO":
+        return dataclasses.replace(super().static(), iterations=Algorithm.iterations)
 
     def init(self, key, dim: int, morphology=None) -> PFOState:
         key, k_mean, k_x = jax.random.split(key, 3)
@@ -290,7 +297,7 @@ class GCPFO(Algorithm):
         key, k_res, k_eta, k_mask = jax.random.split(state.key, 4)
 
         # Algorithm 1, Resample: p_rj ∝ exp(-L_rj / tau_i)
-        tau = temperature(i.astype(L.dtype), self.iterations, state.hp["kappa"])
+        tau = temperature(i.astype(L.dtype), state.hp["iterations"], state.hp["kappa"])
         probs = resampling_probabilities(L, tau, self.loss_scaling)  # (R, P)
         idx = jax.vmap(lambda k, p: jax.random.choice(k, P, (P,), p=p))(jax.random.split(k_res, R), probs)
         x_res = jnp.take_along_axis(X, idx[..., None], axis=1)  # (R, P, n)
@@ -357,7 +364,8 @@ class GCPFONoP2(GCPFO):
 
     def directions(self, lam, V, i, state):
         n = V.shape[0]
-        frac = jnp.where(self.iterations > 1, i / jnp.maximum(self.iterations - 1, 1), 1.0)
+        iters = state.hp["iterations"]
+        frac = jnp.where(iters > 1, i / jnp.maximum(iters - 1, 1), 1.0)
         k = jnp.round(n - (n - 1) * jnp.clip(frac, 0.0, 1.0))
         lam = jnp.where(jnp.arange(lam.shape[0]) < k, lam, 0.0)
         return bias(lam, V, n, state.hp["eps"])
