@@ -11,12 +11,14 @@ cores as one XLA device) and once with the batch sharded over host devices:
 ``taskset -c 0`` pins it to one core. ``--tasks``, ``--batches`` and
 ``--steps`` shrink the workload. Manipulation tasks default to batches 50 and
 500 with value-and-grad only (``--loss`` adds the loss), timed once (a batch of
-500 takes minutes).
+500 takes minutes). ``--draw`` picks where the designs are drawn; ``--set``
+overrides task settings (``--set skip_inactive=false``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import resource
@@ -47,6 +49,23 @@ def timeit(fn, X, repeat, warm=True):
     return best
 
 
+DRAWS = ("uniform", "init", "corner")
+
+
+def overrides(pairs):
+    """``KEY=VALUE`` strings -> a dict (values read as JSON where they parse: numbers, true/false)."""
+    out = {}
+    for kv in pairs:
+        if "=" not in kv:
+            raise SystemExit(f"--set takes KEY=VALUE, got {kv!r}")
+        k, v = kv.split("=", 1)
+        try:
+            out[k] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k] = v
+    return out
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--tasks", nargs="*", default=None)
@@ -57,21 +76,29 @@ def main():
     p.add_argument("--no-loss", action="store_true", help="time value-and-grad only")
     p.add_argument("--loss", action="store_true", help="time the loss of the manipulation tasks too (skipped by default)")
     p.add_argument("--once", action="store_true", help="one call per batch, compile time included (for huge batches)")
+    p.add_argument("--draw", choices=DRAWS, default="uniform",
+                   help="uniform in the box (default), uniform in [-0.5, 0.5] (the optimisers' start), or the "
+                        "box's corners (signs of uniform draws; the manipulation tasks' contacts and "
+                        "buckling act more there, so their skips of inactive projections save less)")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="task configuration overrides, e.g. skip_inactive=false")
     args = p.parse_args()
     names = args.tasks or tasks.names()
+    print(f"# designs: {args.draw}; overrides: {overrides(args.set)}")
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
           f"devices: {len(jax.devices())} x {jax.devices()[0].platform}; "
           f"affinity: {len(os.sched_getaffinity(0))} cores; jax {jax.__version__}")
     print(f"{'task':16s} {'batch':>6s} {'loss/s':>10s} {'vg/s':>10s} {'vg s/call':>10s} {'peak MB':>9s}")
     for name in names:
         cfg = {} if args.steps is None else {"steps": args.steps}
-        t = tasks.make(name, **cfg)
+        t = tasks.make(name, **cfg, **overrides(args.set))
         rng = np.random.default_rng(0)
         heavy = name.startswith("manipulation")
         batches = args.batches or ([50, 500] if heavy else [1, 50, 250, 500])
         repeat = 1 if heavy else args.repeat
         for b in batches:
-            X = jnp.asarray(rng.uniform(-1, 1, (b, t.dim)), jnp.float32)
+            X = rng.uniform(-1, 1, (b, t.dim))
+            X = jnp.asarray({"uniform": X, "init": X / 2, "corner": np.sign(X)}[args.draw], jnp.float32)
             skip_loss = args.no_loss or (heavy and not args.loss)
             tl = float("nan") if skip_loss else timeit(t.batch_loss, X, repeat, warm=not args.once)
             tg = timeit(t.batch_value_and_grad, X, repeat, warm=not args.once)

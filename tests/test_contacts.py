@@ -228,3 +228,26 @@ def test_finger_contact_is_the_same_on_the_whole_batch_and_on_the_near_samples(x
     assert np.any(n_near == 0) and np.any(n_near == 1)  # steps with no chunk to correct, and with one (of 4)
     for a, b in zip(jax.tree.leaves(out[0.0]), jax.tree.leaves(out[1 / 16])):
         np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=0, atol=1e-10)
+
+
+def test_skipping_inactive_projections_changes_no_number(x64, rng):
+    """``skip_inactive`` skips the object contacts and the buckling passes in steps where
+    none of their constraints acts on the batch: the same losses and gradients, and the
+    run below takes both branches of both."""
+    name, steps = "manipulation_216", 200
+    t = tasks.make(name, n_envs=1, steps=steps)
+    off = tasks.make(name, n_envs=1, steps=steps, skip_inactive=False)
+    left = np.zeros(t.dim)
+    left[np.flatnonzero(t.space.control)[:8]] = 1.0  # the left finger curls onto the object
+    X = jnp.asarray(np.stack([left, np.sign(rng.uniform(-1, 1, t.dim))]))  # a corner design buckles
+    params, state, _ = t.to_params(X)
+    cfg = t.config.physics
+    _, active = jax.jit(lambda s: jax.lax.scan(lambda s, i: pbd.step_activity(t.model, cfg, params, s, i), s,
+                                               jnp.arange(steps - 1)))(state)
+    for k, a in active.items():
+        assert 0.2 < float(np.mean(a)) < 0.8, k  # skipped in some steps, run in others
+    (L, G), (L0, G0) = t.batch_value_and_grad(X), off.batch_value_and_grad(X)
+    np.testing.assert_allclose(np.asarray(L), np.asarray(L0), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(G), np.asarray(G0), rtol=0, atol=1e-12 * float(jnp.max(jnp.abs(G0))))
+    with pytest.raises(ValueError, match="skip_margin"):
+        tasks.make(name, skip_margin=-1.0)

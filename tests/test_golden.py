@@ -32,6 +32,11 @@ round-off (losses 1.4e-15 and 5.7e-15, gradients 2e-13 and 3e-12 of their larges
 the gaits' chaos grows round-off), everything else was bit-identical. The
 reference now records its machine (``golden_cases.machine``: the CPU model and its SIMD
 extensions), as XLA:CPU compiles for the host CPU.
+Rewritten on that machine when the object contacts came to correct only the samples
+near the object, gathered into chunks, and the buckling passes were skipped in steps
+where no triangle buckles (``pbd.Config.skip_inactive``): Manipulation_320's float64
+gradients moved by 2.1e-15 of their largest entry (sums over gathered samples),
+everything else was bit-identical.
 
 With the jax version and the machine the reference was made with, they must be
 bit-identical; with another version or on another CPU (other compiled kernels), equal

@@ -6,9 +6,12 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .ladder import cross2
+import numpy as np
 
-__all__ = ["block_corrections", "triangle_correction"]
+from .ladder import Ladder, cross2, onto_rungs, rung_rows
+from .xla import materialise
+
+__all__ = ["block_corrections", "block_slack", "block_vertices", "buckling_setup", "passes", "triangle_correction"]
 
 
 def block_corrections(w_near, w_far, sgn, floor, Ln, Lf, Rn, Rf):
@@ -24,6 +27,17 @@ def block_corrections(w_near, w_far, sgn, floor, Ln, Lf, Rn, Rf):
     return corr
 
 
+def block_slack(sgn, floor, Ln, Lf, Rn, Rf):
+    """``C = s A - floor`` of both triangles of each block, ``(2, nb, 2, N)`` (as
+    :func:`block_corrections` takes them; a triangle is corrected where ``C < 0``)."""
+    return jnp.stack([_slack(sgn[:, :, j], floor[:, :, j], *(c for v in verts for c in v))
+                      for j, verts in enumerate(((Ln, Rn, Lf), (Rn, Rf, Lf)))], axis=2)
+
+
+def _slack(s, fl, x1, y1, x2, y2, x3, y3):
+    return s * 0.5 * cross2(x2 - x1, y2 - y1, x3 - x1, y3 - y1) - fl
+
+
 def _triangle_gradients(s, x1, y1, x2, y2, x3, y3):
     """``s`` x the gradient of the signed area with respect to each vertex (linear in the
     coordinates, so the same function maps tangents)."""
@@ -33,7 +47,7 @@ def _triangle_gradients(s, x1, y1, x2, y2, x3, y3):
 
 def _triangle_primal(ws, s, fl, x1, y1, x2, y2, x3, y3):
     gs = _triangle_gradients(s, x1, y1, x2, y2, x3, y3)
-    C = s * 0.5 * cross2(x2 - x1, y2 - y1, x3 - x1, y3 - y1) - fl
+    C = _slack(s, fl, x1, y1, x2, y2, x3, y3)
     denom = sum(w * (gx**2 + gy**2) for w, (gx, gy) in zip(ws, gs)) + 1e-12
     lam = jnp.where(C < 0, -C / denom, 0.0)
     out = tuple(c for w, (gx, gy) in zip(ws, gs) for c in ((w * lam) * gx, (w * lam) * gy))
@@ -68,3 +82,35 @@ def triangle_correction_jvp(primals, tangents):
     dout = tuple(c for w, (gx, gy), (dgx, dgy) in zip(ws, gs, dgs)
                  for c in (w * (dlam * gx + lam * dgx), w * (dlam * gy + lam * dgy)))
     return out, dout
+
+
+def buckling_setup(ladder: Ladder, fraction: float, rest_area, dtype):
+    """``(w_near, w_far, sgn, floor)`` of the passes: the rungs' inverse masses ``(1, nb, 1)``
+    (the mount rung fixed), the rest areas' signs and ``fraction`` x their sizes,
+    ``(2, nb, 2 triangles, N)`` from ``rest_area`` ``(4 nb, N)``."""
+    nb = ladder.nb
+    free = np.ones(nb + 1)
+    free[0] = 0.0  # the mount rung
+    w_near, w_far = (jnp.asarray(w, dtype)[None, :, None] for w in (free[:-1], free[1:]))
+    A0 = rest_area.reshape((2, nb, 2) + rest_area.shape[1:])  # signed
+    return w_near, w_far, jnp.sign(A0), fraction * jnp.abs(A0)
+
+
+def block_vertices(ladder: Ladder, p):
+    """The block vertices ``L_b``, ``L_b+1``, ``R_b``, ``R_b+1`` as ``(x, y)``, each ``(2, nb, N)``."""
+    X = rung_rows(ladder, p)
+    return [(V[..., 0, :], V[..., 1, :]) for V in (X[:, :-1, 0], X[:, 1:, 0], X[:, :-1, 1], X[:, 1:, 1])]
+
+
+def passes(ladder: Ladder, n_passes: int, w_near, w_far, sgn, floor, p):
+    """``n_passes`` Jacobi passes of every block triangle's correction over ``p`` ``(P, 2, N)``."""
+    for _ in range(n_passes):
+        rows = block_vertices(ladder, p)
+        # per block, in coordinates and materialised (codescape.physics.xla): the shifts onto
+        # the rungs then add stored arrays, forward and in reverse mode
+        corr = materialise(lambda *a: block_corrections(w_near, w_far, *a), sgn, floor, *rows)
+        (a1, a2, a3), (b1, b2, b3) = [[jnp.stack(c, axis=2) for c in tri] for tri in corr]  # (2, nb, 2, N)
+        dL = onto_rungs(a1, True) + onto_rungs(a3 + b3, False)
+        dR = onto_rungs(a2 + b1, True) + onto_rungs(b2, False)
+        p = p + jnp.stack([dL, dR], axis=2).reshape(p.shape)
+    return p

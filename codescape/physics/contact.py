@@ -11,7 +11,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["contact_count", "nearest_vertices", "fingers_near", "project_finger_contacts"]
+from .ladder import cross2, ellipse_sdf_xy
+from .xla import chunk_size, on_chunks
+
+__all__ = ["contact_count", "nearest_vertices", "fingers_near", "project_finger_contacts", "object_increments"]
 
 
 def contact_count(pen):
@@ -148,30 +151,10 @@ def project_finger_contacts(model, cfg, state, p):
     if cfg.finger_contact == "none":
         return p
     lad = model.ladder
-    N = p.shape[-1]
     near = fingers_near(cfg, p, lad.n_particles // 2)
-    n_near = jnp.sum(near)
-    K = max(1, int(np.ceil(cfg.contact_compact * N))) if cfg.contact_compact > 0 else N
-    n_chunks = -(-N // K)
-    x_old = state.x
-    # rematerialised: its residuals are then its inputs (one chunk's samples), so a
-    # skipped chunk costs the backward nothing (without it, zero-filled residuals cost
-    # 50% of a step)
-    corrections = jax.checkpoint(lambda xa, pa: _finger_corrections(model, cfg, xa, pa))
-
-    def chunk(p, c, order):
-        idx = order[c]
-        valid = c * K + jnp.arange(K) < n_near
-        xa, pa = jnp.take(x_old, idx, axis=-1), jnp.take(p, idx, axis=-1)
-        dp = jax.lax.cond(valid[0], corrections, lambda xa, pa: jnp.zeros_like(pa), xa, pa)
-        return p.at[..., idx].add(jnp.where(valid, dp, 0.0)), None  # the padding (sample 0 again) adds nothing
-
-    def all_chunks(p):
-        order = jnp.nonzero(near, size=n_chunks * K, fill_value=0)[0].reshape(n_chunks, K)
-        return jax.lax.scan(lambda p, c: chunk(p, c, order), p, jnp.arange(n_chunks))[0]
-
+    K = chunk_size(cfg.contact_compact, p.shape[-1])
     # with none near (most steps of most batches) not even the ordering and the gathers run
-    return jax.lax.cond(n_near > 0, all_chunks, lambda p: p, p)
+    return on_chunks(near, K, lambda pa, xa: (_finger_corrections(model, cfg, xa, pa),), (p,), (state.x,))[0]
 
 
 def _finger_corrections(model, cfg, x_old, p):
@@ -198,3 +181,34 @@ def _finger_corrections(model, cfg, x_old, p):
     react = jax.vmap(lambda u, i: jnp.zeros((lad.n_particles, 2), u.dtype).at[i].add(u), in_axes=(2, 1),
                      out_axes=2)(dv, pid)
     return delta + react
+
+
+def object_increments(cfg, free, p, c, th, x, oc, oth, a, b):
+    """``(dp, dc, dth)`` of :func:`codescape.physics.pbd.project_object_contacts`: particles
+    ``p`` (old positions ``x``) against the ellipse at ``c``, ``th`` (old centre ``oc``,
+    angle ``oth``; semi-axes ``a``, ``b``); ``free`` ``(P, 1)`` is 0 for the mount rungs."""
+    r, M = cfg.radius, cfg.object_mass
+    inertia = M * (a**2 + b**2) / 4
+    # in coordinates: a (P, 2, N) broadcast or sum over the axis of 2 becomes a
+    # reduction in reverse mode, and XLA:CPU's library fusions of those were slow
+    px, py = p[:, 0], p[:, 1]
+    dist, nx, ny = ellipse_sdf_xy(px, py, c, th, a, b)  # (P, N) each
+    pen = jnp.maximum(r - dist, 0.0) * free.astype(p.dtype)
+    s = contact_count(pen)
+    rx, ry = px - c[0], py - c[1]  # the lever to the particle: both impulses act there
+    rn = cross2(rx, ry, nx, ny)
+    lam = pen / (1.0 + s * (1.0 / M + rn**2 / inertia))
+    # friction: tangential motion of the particle relative to the object's point under it
+    dth = th - oth
+    relx = (px - x[:, 0]) - ((c[0] - oc[0]) - dth * ry)
+    rely = (py - x[:, 1]) - ((c[1] - oc[1]) + dth * rx)
+    reln = relx * nx + rely * ny
+    tx, ty = relx - reln * nx, rely - reln * ny
+    tnorm = jnp.sqrt(tx**2 + ty**2 + 1e-12)
+    tdx, tdy = tx / tnorm, ty / tnorm
+    rt = cross2(rx, ry, tdx, tdy)
+    lam_t = jnp.minimum(tnorm, cfg.friction * pen) / (1.0 + s * (1.0 / M + rt**2 / inertia))
+    ix, iy = lam * nx - lam_t * tdx, lam * ny - lam_t * tdy  # (P, N) each, on the particles
+    dc = -jnp.stack([jnp.sum(ix, axis=0), jnp.sum(iy, axis=0)]) / M
+    dtheta = -jnp.sum(lam * rn - lam_t * rt, axis=0) / inertia
+    return jnp.stack([ix, iy], axis=1), dc, dtheta

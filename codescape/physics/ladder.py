@@ -13,7 +13,8 @@ import numpy as np
 
 from .xla import materialise
 
-__all__ = ["Ladder", "ellipse_sdf", "ellipse_sdf_xy", "support_point", "cross2", "curvature", "rest_lengths"]
+__all__ = ["Ladder", "ellipse_sdf", "ellipse_sdf_xy", "support_point", "cross2", "curvature", "rest_lengths",
+           "rung_rows", "onto_rungs"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,3 +195,16 @@ def rest_lengths(params, kappa):
          diag.reshape(-1, N), diag.reshape(-1, N)], axis=0
     )
     return params.rest * factors
+
+
+def rung_rows(ladder: Ladder, a):
+    """``(P, ...)`` particle-major -> ``(2 fingers, nb + 1 rungs, 2 sides, ...)``."""
+    return a.reshape((2, ladder.nb + 1, 2) + a.shape[1:])
+
+
+def onto_rungs(a, near: bool):
+    """Per-block ``(2, nb, ...)`` onto the rungs ``(2, nb + 1, ...)``: onto each block's
+    rung nearer the mount (``near``: rung ``b`` of block ``b``) or farther from it (``b + 1``)."""
+    pad = [(0, 0)] * a.ndim
+    pad[1] = (0, 1) if near else (1, 0)
+    return jnp.pad(a, pad)

@@ -20,6 +20,9 @@ One step (``docs/physics-manipulation.md`` has the full account and every choice
    area above ``buckling`` x its rest area;
 8. velocities from positions, ``(x_new - x_old) / dt``; the ``diverged`` flag.
 
+Stage 3 works only on the samples that touch the object, stage 7 is skipped where no
+triangle of the device's batch buckles (``Config.skip_inactive``; :func:`step_activity`).
+
 The interface every engine in :mod:`codescape.physics` shares: :class:`Config`
 (static settings), :class:`Model` (static topology and schedules),
 :class:`Params` (what a design and an environment set, traced arrays),
@@ -39,13 +42,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import scan
-from .xla import materialise
-from .buckling import block_corrections
-from .contact import contact_count, fingers_near, project_finger_contacts
-from .ladder import Ladder, cross2, curvature, ellipse_sdf_xy, rest_lengths, support_point
+from .xla import chunk_size, materialise, on_chunks, unless
+from .buckling import block_slack, block_vertices, buckling_setup, passes
+from .contact import contact_count, fingers_near, object_increments, project_finger_contacts
+from .ladder import Ladder, cross2, curvature, ellipse_sdf_xy, onto_rungs, rest_lengths, rung_rows, support_point
 
 __all__ = [
-    "Config", "Model", "Params", "ObjectState", "State", "init", "step", "simulate", "trajectory", "torque_at",
+    "Config", "Model", "Params", "ObjectState", "State", "init", "step", "step_activity", "simulate", "trajectory",
+    "torque_at", "object_near", "object_contacts_active", "buckling_active",
     "spring_forces", "integrate_fingers", "predict_object", "project_object_contacts", "project_finger_contacts",
     "fingers_near", "contact_count", "FINGER_CONTACTS",
     "project_particle_environment", "project_object_environment", "project_buckling",
@@ -82,6 +86,19 @@ class Config:
       contact_compact: the finger-finger pass gathers the samples whose fingers
         are near into chunks of this fraction of the device's batch and skips
         empty chunks (the same result, less work); 0: one chunk of the whole batch.
+      skip_inactive: work only where a constraint can act, with the same result
+        and gradient up to round-off (an inactive constraint corrects nothing and
+        passes the cotangent through): the object contacts correct only the
+        samples with a particle within ``skip_margin`` of the ellipse, and the
+        buckling passes are skipped (``cond``) in a step where every triangle of
+        the device's batch is ``skip_margin`` above its floor; False: both run on
+        the whole batch every step.
+      skip_margin: how far (length units; area units for buckling) from acting a
+        constraint must be for its work to be skipped.
+      object_compact: with ``skip_inactive``, the object contacts correct only the
+        samples with a particle near the ellipse, gathered into chunks of this
+        fraction of the device's batch (empty chunks skipped); 0: one chunk of the
+        whole batch (the pass skipped only where no sample is near).
     """
 
     dt: float = 0.004
@@ -99,15 +116,20 @@ class Config:
     contact_window: float = 0.05
     contact_depth: float = 0.3
     contact_compact: float = 1 / 16
+    skip_inactive: bool = True
+    skip_margin: float = 1e-4
+    object_compact: float = 1 / 4
 
     def __post_init__(self):
         if self.finger_contact not in FINGER_CONTACTS:
             raise ValueError(f"finger_contact must be one of {FINGER_CONTACTS}, got {self.finger_contact!r}")
-        for k in ("contact_compliance", "contact_onset", "contact_window", "contact_compact"):
+        for k in ("contact_compliance", "contact_onset", "contact_window", "contact_compact", "skip_margin",
+                  "object_compact"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{k} must be >= 0, got {getattr(self, k)}")
-        if self.contact_compact > 1:
-            raise ValueError(f"contact_compact must be in [0, 1] (a fraction of the batch), got {self.contact_compact}")
+        for k in ("contact_compact", "object_compact"):
+            if getattr(self, k) > 1:
+                raise ValueError(f"{k} must be in [0, 1] (a fraction of the batch), got {getattr(self, k)}")
         if not 0 < self.contact_depth < 0.45:
             raise ValueError(f"contact_depth must be in (0, 0.45) (half the narrowest block), got {self.contact_depth}")
 
@@ -201,21 +223,13 @@ def _fixed(ladder: Ladder):
     return jnp.asarray(ladder.fixed())[:, None, None]
 
 
+def _free(model: Model):
+    """``(P, 1)`` 1 for the free particles, 0 for the mount rungs."""
+    return jnp.asarray(~model.ladder.fixed(), jnp.float32)[:, None]
+
+
 def _inertia(cfg: Config, params: Params):
     return cfg.object_mass * (params.a**2 + params.b**2) / 4
-
-
-def _rows(ladder: Ladder, a):
-    """``(P, ...)`` particle-major -> ``(2 fingers, nb + 1 rungs, 2 sides, ...)``."""
-    return a.reshape((2, ladder.nb + 1, 2) + a.shape[1:])
-
-
-def _onto_rungs(a, near: bool):
-    """Per-block ``(2, nb, ...)`` onto the rungs ``(2, nb + 1, ...)``: onto each block's
-    rung nearer the mount (``near``: rung ``b`` of block ``b``) or farther from it (``b + 1``)."""
-    pad = [(0, 0)] * a.ndim
-    pad[1] = (0, 1) if near else (1, 0)
-    return jnp.pad(a, pad)
 
 
 def spring_forces(ladder: Ladder, k, target, x):
@@ -224,7 +238,7 @@ def spring_forces(ladder: Ladder, k, target, x):
     of two shifted rung rows, and its forces go back onto the rungs by padding (no
     gather or scatter, so the backward pass has none either)."""
     nb = ladder.nb
-    X = _rows(ladder, x)  # (2, nb + 1, 2 sides, 2, N)
+    X = rung_rows(ladder, x)  # (2, nb + 1, 2 sides, 2, N)
     Lx, Rx = X[:, :, 0], X[:, :, 1]  # (2, nb + 1, 2, N)
     nr, ns = 2 * (nb + 1), 2 * nb
     sizes = [nr, ns, ns, ns, ns]
@@ -240,8 +254,8 @@ def spring_forces(ladder: Ladder, k, target, x):
         forces.append((kk * (length - tt) / length)[:, :, None] * d)  # on b; -force on a
     f_rung, f_s0, f_s1, f_da, f_db = forces
     # a spring's end a gets -force, its end b +force
-    FL = -f_rung - _onto_rungs(f_s0 + f_da, True) + _onto_rungs(f_s0 + f_db, False)
-    FR = f_rung - _onto_rungs(f_s1 + f_db, True) + _onto_rungs(f_s1 + f_da, False)
+    FL = -f_rung - onto_rungs(f_s0 + f_da, True) + onto_rungs(f_s0 + f_db, False)
+    FR = f_rung - onto_rungs(f_s1 + f_db, True) + onto_rungs(f_s1 + f_da, False)
     return jnp.stack([FL, FR], axis=2).reshape(x.shape)
 
 
@@ -275,33 +289,31 @@ def project_object_contacts(model: Model, cfg: Config, params: Params, state: St
     ``lambda_i n_i``, the object by ``-lambda_i n_i / M`` and turns by
     ``-lambda_i (r_i x n_i) / I``. Friction likewise along the relative
     tangential motion, capped at ``friction x pen_i``. Returns ``(p, c, th)``.
+
+    With ``cfg.skip_inactive`` only the samples where some particle comes within
+    ``skip_margin`` of the ellipse (:func:`object_near`) are corrected, gathered
+    into chunks of ``ceil(object_compact x N)`` of the device's batch ``N``
+    (:func:`codescape.physics.xla.on_chunks`); the others would get no correction.
     """
-    x, o, r, M = state.x, state.obj, cfg.radius, cfg.object_mass
-    inertia = _inertia(cfg, params)
-    fixed = _fixed(model.ladder)
-    # in coordinates: a (P, 2, N) broadcast or sum over the axis of 2 becomes a
-    # reduction in reverse mode, and XLA:CPU's library fusions of those were slow
-    px, py = p[:, 0], p[:, 1]
-    dist, nx, ny = ellipse_sdf_xy(px, py, c, th, params.a, params.b)  # (P, N) each
-    pen = jnp.maximum(r - dist, 0.0) * (1 - fixed[:, 0, 0].astype(p.dtype))[:, None]
-    s = contact_count(pen)
-    rx, ry = px - c[0], py - c[1]  # the lever to the particle: both impulses act there
-    rn = cross2(rx, ry, nx, ny)
-    lam = pen / (1.0 + s * (1.0 / M + rn**2 / inertia))
-    # friction: tangential motion of the particle relative to the object's point under it
-    dth = th - o.theta
-    relx = (px - x[:, 0]) - ((c[0] - o.c[0]) - dth * ry)
-    rely = (py - x[:, 1]) - ((c[1] - o.c[1]) + dth * rx)
-    reln = relx * nx + rely * ny
-    tx, ty = relx - reln * nx, rely - reln * ny
-    tnorm = jnp.sqrt(tx**2 + ty**2 + 1e-12)
-    tdx, tdy = tx / tnorm, ty / tnorm
-    rt = cross2(rx, ry, tdx, tdy)
-    lam_t = jnp.minimum(tnorm, cfg.friction * pen) / (1.0 + s * (1.0 / M + rt**2 / inertia))
-    ix, iy = lam * nx - lam_t * tdx, lam * ny - lam_t * tdy  # (P, N) each, on the particles
-    dc = -jnp.stack([jnp.sum(ix, axis=0), jnp.sum(iy, axis=0)]) / M
-    dtheta = -jnp.sum(lam * rn - lam_t * rt, axis=0) / inertia
-    return p + jnp.stack([ix, iy], axis=1), c + dc, th + dtheta
+    extra = (state.x, state.obj.c, state.obj.theta, params.a, params.b)
+    if not cfg.skip_inactive:
+        dp, dc, dth = object_increments(cfg, _free(model), p, c, th, *extra)
+        return p + dp, c + dc, th + dth
+    K = chunk_size(cfg.object_compact, p.shape[-1])
+    return on_chunks(object_near(model, cfg, params, p, c, th), K,
+                     lambda *a: object_increments(cfg, _free(model), *a), (p, c, th), extra)
+
+
+def object_near(model: Model, cfg: Config, params: Params, p, c, th):
+    """``(N,)`` True where some free particle of the sample is within ``skip_margin`` of
+    touching the ellipse (only those get object-contact corrections)."""
+    dist = ellipse_sdf_xy(p[:, 0], p[:, 1], c, th, params.a, params.b)[0]
+    return jnp.any((dist < cfg.radius + cfg.skip_margin) & (_free(model) > 0), axis=0)
+
+
+def object_contacts_active(model: Model, cfg: Config, params: Params, p, c, th):
+    """True where some sample of the device batch gets object-contact corrections."""
+    return jnp.any(object_near(model, cfg, params, p, c, th))
 
 
 def project_particle_environment(model: Model, cfg: Config, state: State, p):
@@ -345,49 +357,55 @@ def project_object_environment(cfg: Config, params: Params, obj: ObjectState, c,
     return c, th
 
 
+def buckling_active(model: Model, cfg: Config, params: Params, p):
+    """True where some block triangle of the device batch is within ``skip_margin`` of its
+    floor (else :func:`project_buckling` is skipped)."""
+    _, _, sgn, floor = buckling_setup(model.ladder, cfg.buckling, params.rest_area, p.dtype)
+    return jnp.any(block_slack(sgn, floor, *block_vertices(model.ladder, p)) < cfg.skip_margin)
+
+
 def project_buckling(model: Model, cfg: Config, params: Params, p):
     """``buckling_passes`` Jacobi passes: each block triangle's signed area stays at or
-    above ``buckling`` x its rest area.
+    above ``buckling`` x its rest area (:func:`codescape.physics.buckling.passes`).
 
     Block ``b``'s triangles are (``L_b``, ``R_b``, ``L_b+1``) and (``R_b``, ``R_b+1``,
     ``L_b+1``) (:meth:`~codescape.physics.ladder.Ladder.triangles`); they are taken as
     shifted rung rows and their corrections go back by padding, as in :func:`spring_forces`.
+    Skipped in a step where every triangle of the device batch is above its floor by
+    ``skip_margin`` (``Config.skip_inactive``): then no pass corrects anything.
     """
-    ladder = model.ladder
-    nb = ladder.nb
-    free = np.ones(nb + 1)
-    free[0] = 0.0  # the mount rung
-    w_near, w_far = (jnp.asarray(w, p.dtype)[None, :, None] for w in (free[:-1], free[1:]))  # (1, nb, 1)
-    A0 = params.rest_area.reshape((2, nb, 2) + params.rest_area.shape[1:])  # signed, (2, nb, 2 triangles, N)
-    sgn, floor = jnp.sign(A0), cfg.buckling * jnp.abs(A0)
-    for _ in range(cfg.buckling_passes):
-        X = _rows(ladder, p)
-        # the block vertices L_b, L_b+1, R_b, R_b+1 as (x, y), each (2, nb, N)
-        rows = [(V[..., 0, :], V[..., 1, :]) for V in (X[:, :-1, 0], X[:, 1:, 0], X[:, :-1, 1], X[:, 1:, 1])]
-        # per block, in coordinates and materialised (codescape.physics.xla): the shifts onto
-        # the rungs then add stored arrays, forward and in reverse mode
-        corr = materialise(lambda *a: block_corrections(w_near, w_far, *a), sgn, floor, *rows)
-        (a1, a2, a3), (b1, b2, b3) = [[jnp.stack(c, axis=2) for c in tri] for tri in corr]  # (2, nb, 2, N)
-        dL = _onto_rungs(a1, True) + _onto_rungs(a3 + b3, False)
-        dR = _onto_rungs(a2 + b1, True) + _onto_rungs(b2, False)
-        p = p + jnp.stack([dL, dR], axis=2).reshape(p.shape)
-    return p
+    setup = buckling_setup(model.ladder, cfg.buckling, params.rest_area, p.dtype)
+    run = lambda p: passes(model.ladder, cfg.buckling_passes, *setup, p)  # noqa: E731
+    return unless(buckling_active(model, cfg, params, p), run, p) if cfg.skip_inactive else run(p)
 
 
 def step(model: Model, cfg: Config, params: Params, state: State, t) -> State:
     """One explicit step plus one PBD projection of every constraint; ``t`` is the step index."""
+    return _step(model, cfg, params, state, t)[0]
+
+
+def step_activity(model: Model, cfg: Config, params: Params, state: State, t):
+    """``(step(...), active)``: ``active`` says which skippable projections ran this step
+    on the device batch, ``{"object_contacts": bool, "buckling": bool}``
+    (:func:`object_contacts_active`, :func:`buckling_active`)."""
+    return _step(model, cfg, params, state, t)
+
+
+def _step(model: Model, cfg: Config, params: Params, state: State, t):
     p = integrate_fingers(model, cfg, params, state, t)
     c, th = predict_object(model, cfg, params, state.obj, t)
+    active = {"object_contacts": object_contacts_active(model, cfg, params, p, c, th)}
     p, c, th = project_object_contacts(model, cfg, params, state, p, c, th)
     p = project_finger_contacts(model, cfg, state, p)
     p = project_particle_environment(model, cfg, state, p)
     c, th = project_object_environment(cfg, params, state.obj, c, th)
+    active["buckling"] = buckling_active(model, cfg, params, p)
     p = project_buckling(model, cfg, params, p)
 
     o, dt = state.obj, cfg.dt
     obj = ObjectState(c=c, theta=th, v=(c - o.c) / dt, omega=(th - o.theta) / dt)
     finite = jnp.all(jnp.isfinite(p), axis=(0, 1)) & jnp.all(jnp.isfinite(c), axis=0) & jnp.isfinite(th)
-    return State(x=p, v=(p - state.x) / dt, obj=obj, diverged=state.diverged | ~finite)
+    return State(x=p, v=(p - state.x) / dt, obj=obj, diverged=state.diverged | ~finite), active
 
 
 def simulate(model: Model, cfg: Config, params: Params, state: State, n_steps: int,

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-__all__ = ["materialise", "materialise_state"]
+__all__ = ["materialise", "materialise_state", "on_chunks", "chunk_size", "unless"]
 
 
 def materialise(fn, *args):
@@ -49,3 +50,50 @@ def materialise_state(state):
         return jax.tree_util.tree_map(lambda a: a + jnp.zeros((), a.dtype) if jnp.issubdtype(a.dtype, jnp.inexact) else a, s)
 
     return materialise(copy, state)
+
+
+def on_chunks(mask, chunk: int, fn, carry, extra):
+    """Increments ``fn`` adds to the samples where ``mask`` ``(N,)`` is True, computed on
+    those samples only, in chunks of ``chunk``; returns the updated ``carry``.
+
+    ``carry`` and ``extra`` are tuples of arrays whose trailing axis is the batch
+    ``N``; ``fn(*carry, *extra)``, given them at ``chunk`` samples (trailing axis
+    ``chunk``), returns the increments of ``carry`` there. The masked samples are
+    gathered (in order) into ``ceil(N / chunk)`` chunks, one per iteration of a
+    ``scan`` whose empty chunks are skipped (``cond``); with no sample masked the scan
+    is skipped too. The padding of the last chunk (sample 0 again) adds nothing.
+    ``fn`` is rematerialised: its residuals are its inputs (one chunk's samples), so
+    a skipped chunk costs the reverse pass nothing (zero-filled residuals cost the
+    finger-finger pass 50% of a step, ``docs/performance.md``).
+    """
+    N = mask.shape[-1]
+    n = jnp.sum(mask)
+    n_chunks = -(-N // chunk)
+    fn = jax.checkpoint(fn)
+
+    def one(carry, c, order):
+        idx = order[c]
+        valid = c * chunk + jnp.arange(chunk) < n
+        ins = [jnp.take(a, idx, axis=-1) for a in (*carry, *extra)]
+        d = jax.lax.cond(valid[0], fn, lambda *a: tuple(jnp.zeros_like(x) for x in a[:len(carry)]), *ins)
+        return tuple(a.at[..., idx].add(jnp.where(valid, di, 0.0)) for a, di in zip(carry, d)), None
+
+    def all_chunks(carry):
+        order = jnp.nonzero(mask, size=n_chunks * chunk, fill_value=0)[0].reshape(n_chunks, chunk)
+        return jax.lax.scan(lambda cr, c: one(cr, c, order), carry, jnp.arange(n_chunks))[0]
+
+    return jax.lax.cond(n > 0, all_chunks, lambda cr: cr, tuple(carry))
+
+
+def chunk_size(fraction: float, n: int) -> int:
+    """Samples per chunk of :func:`on_chunks`: ``ceil(fraction x n)``; ``fraction = 0``: ``n``."""
+    return max(1, int(np.ceil(fraction * n))) if fraction > 0 else n
+
+
+def unless(active, fn, x):
+    """``fn(x)``, or ``x`` itself (where ``fn`` would change nothing) when the predicate
+    ``active`` (no gradient flows through it) is False.
+
+    ``fn`` is rematerialised inside the ``cond``: in reverse mode it stores only its
+    input, so a skipped step costs neither its residuals nor its linearisation."""
+    return jax.lax.cond(jax.lax.stop_gradient(active), jax.checkpoint(fn), lambda x: x, x)
