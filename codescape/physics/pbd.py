@@ -381,17 +381,13 @@ def project_buckling(model: Model, cfg: Config, params: Params, p):
 
 def step(model: Model, cfg: Config, params: Params, state: State, t) -> State:
     """One explicit step plus one PBD projection of every constraint; ``t`` is the step index."""
-    return _step(model, cfg, params, state, t)[0]
+    return step_activity(model, cfg, params, state, t)[0]
 
 
 def step_activity(model: Model, cfg: Config, params: Params, state: State, t):
     """``(step(...), active)``: ``active`` says which skippable projections ran this step
     on the device batch, ``{"object_contacts": bool, "buckling": bool}``
     (:func:`object_contacts_active`, :func:`buckling_active`)."""
-    return _step(model, cfg, params, state, t)
-
-
-def _step(model: Model, cfg: Config, params: Params, state: State, t):
     p = integrate_fingers(model, cfg, params, state, t)
     c, th = predict_object(model, cfg, params, state.obj, t)
     active = {"object_contacts": object_contacts_active(model, cfg, params, p, c, th)}
