@@ -23,10 +23,9 @@ import time
 os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
 
 import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from bench_tasks import DRAWS, overrides  # noqa: E402
+from bench_tasks import DRAWS, draw, overrides  # noqa: E402
 from codescape import tasks  # noqa: E402
 
 
@@ -42,8 +41,7 @@ def main():
     base = {} if args.steps is None else {"steps": args.steps}
     T = {v[0]: tasks.make(args.task, **base, **overrides(v[1:])) for v in args.variant}
     dim = next(iter(T.values())).dim
-    X = np.random.default_rng(0).uniform(-1, 1, (args.designs, dim))
-    X = jnp.asarray({"uniform": X, "init": X / 2, "corner": np.sign(X)}[args.draw], jnp.float32)
+    X = draw(np.random.default_rng(0), args.designs, dim, args.draw)
     print(f"# {args.task}, {args.designs} designs ({args.draw}), {len(os.sched_getaffinity(0))} cores, "
           f"jax {jax.__version__}")
     for k, t in T.items():

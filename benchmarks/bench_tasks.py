@@ -52,6 +52,13 @@ def timeit(fn, X, repeat, warm=True):
 DRAWS = ("uniform", "init", "corner")
 
 
+def draw(rng, n: int, dim: int, kind: str):
+    """``n`` designs ``(n, dim)`` in float32: uniform in the box, uniform in [-0.5, 0.5]
+    (``init``), or the box's corners (the signs of uniform draws)."""
+    X = rng.uniform(-1, 1, (n, dim))
+    return jnp.asarray({"uniform": X, "init": X / 2, "corner": np.sign(X)}[kind], jnp.float32)
+
+
 def overrides(pairs):
     """``KEY=VALUE`` strings -> a dict (values read as JSON where they parse: numbers, true/false)."""
     out = {}
@@ -97,8 +104,7 @@ def main():
         batches = args.batches or ([50, 500] if heavy else [1, 50, 250, 500])
         repeat = 1 if heavy else args.repeat
         for b in batches:
-            X = rng.uniform(-1, 1, (b, t.dim))
-            X = jnp.asarray({"uniform": X, "init": X / 2, "corner": np.sign(X)}[args.draw], jnp.float32)
+            X = draw(rng, b, t.dim, args.draw)
             skip_loss = args.no_loss or (heavy and not args.loss)
             tl = float("nan") if skip_loss else timeit(t.batch_loss, X, repeat, warm=not args.once)
             tg = timeit(t.batch_value_and_grad, X, repeat, warm=not args.once)

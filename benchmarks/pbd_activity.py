@@ -18,10 +18,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bench_tasks import DRAWS, draw
 from codescape import tasks
 from codescape.physics import pbd
 
-DRAWS = ("uniform", "init", "corner")
 
 
 def activity(t, X):
@@ -52,9 +52,7 @@ def main():
           f"{t.config.steps} steps")
     print(f"{'seed':>4s} {'buckling acts':>14s} {'object acts':>12s} {'samples in contact':>19s}")
     for seed in args.seeds:
-        X = np.random.default_rng(seed).uniform(-1, 1, (args.designs, t.dim))
-        X = {"uniform": X, "init": X / 2, "corner": np.sign(X)}[args.draw]
-        b, o, n = activity(t, jnp.asarray(X, jnp.float32))
+        b, o, n = activity(t, draw(np.random.default_rng(seed), args.designs, t.dim, args.draw))
         print(f"{seed:4d} {b:14.3f} {o:12.3f} {n:19.3f}", flush=True)
 
 

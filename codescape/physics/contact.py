@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .ladder import cross2, ellipse_sdf_xy
+from .ladder import cross2, ellipse_inertia, ellipse_sdf_xy
 from .xla import chunk_size, on_chunks
 
 __all__ = ["contact_count", "nearest_vertices", "fingers_near", "project_finger_contacts", "object_increments"]
@@ -188,7 +188,7 @@ def object_increments(cfg, free, p, c, th, x, oc, oth, a, b):
     ``p`` (old positions ``x``) against the ellipse at ``c``, ``th`` (old centre ``oc``,
     angle ``oth``; semi-axes ``a``, ``b``); ``free`` ``(P, 1)`` is 0 for the mount rungs."""
     r, M = cfg.radius, cfg.object_mass
-    inertia = M * (a**2 + b**2) / 4
+    inertia = ellipse_inertia(M, a, b)
     # in coordinates: a (P, 2, N) broadcast or sum over the axis of 2 becomes a
     # reduction in reverse mode, and XLA:CPU's library fusions of those were slow
     px, py = p[:, 0], p[:, 1]

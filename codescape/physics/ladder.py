@@ -14,7 +14,7 @@ import numpy as np
 from .xla import materialise
 
 __all__ = ["Ladder", "ellipse_sdf", "ellipse_sdf_xy", "support_point", "cross2", "curvature", "rest_lengths",
-           "rung_rows", "onto_rungs"]
+           "rung_rows", "onto_rungs", "ellipse_inertia"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,6 +134,11 @@ def ellipse_sdf_xy(px, py, c, theta, a, b):
     d = (rho - 1.0) * rho / gn
     nx_l, ny_l = gx / gn, gy / gn
     return d, co * nx_l - si * ny_l, si * nx_l + co * ny_l
+
+
+def ellipse_inertia(mass, a, b):
+    """Moment of inertia of a uniform ellipse of ``mass`` with semi-axes ``a``, ``b``."""
+    return mass * (a**2 + b**2) / 4
 
 
 def support_point(c, theta, a, b, dx, dy):

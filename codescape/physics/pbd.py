@@ -45,7 +45,7 @@ from . import scan
 from .xla import chunk_size, materialise, on_chunks, unless
 from .buckling import block_slack, block_vertices, buckling_setup, passes
 from .contact import contact_count, fingers_near, object_increments, project_finger_contacts
-from .ladder import Ladder, cross2, curvature, ellipse_sdf_xy, onto_rungs, rest_lengths, rung_rows, support_point
+from .ladder import Ladder, cross2, curvature, ellipse_inertia, ellipse_sdf_xy, onto_rungs, rest_lengths, rung_rows, support_point
 
 __all__ = [
     "Config", "Model", "Params", "ObjectState", "State", "init", "step", "step_activity", "simulate", "trajectory",
@@ -229,7 +229,7 @@ def _free(model: Model):
 
 
 def _inertia(cfg: Config, params: Params):
-    return cfg.object_mass * (params.a**2 + params.b**2) / 4
+    return ellipse_inertia(cfg.object_mass, params.a, params.b)
 
 
 def spring_forces(ladder: Ladder, k, target, x):
