@@ -75,3 +75,42 @@ def test_every_algorithm_runs_and_a_numeric_sweep_compiles_once(algo):
     assert optim.jitted(second.algorithm, "tell") is tell
     assert tell._cache_size() == n_compiled  # another value of a numeric hyperparameter: no recompilation
     assert getattr(second.algorithm, hp) == base * 0.5
+
+
+@pytest.mark.parametrize("algo", optim.names())
+def test_every_budget_shares_one_program(algo):
+    short, long = optim.make(algo, iterations=3), optim.make(algo, iterations=40)
+    for method in ("ask", "tell"):
+        assert optim.jitted(short, method) is optim.jitted(long, method)
+
+
+def test_gc_pfo_readings_share_one_program_and_each_acts():
+    """The readings are bools in the state: one compiled ``tell`` serves them all, and each
+    moves the particles elsewhere than the literal reading does."""
+    from codescape.optim import pfo
+
+    n, P, R = 6, 8, 2
+    rng = np.random.default_rng(0)
+    X = jnp.asarray(rng.uniform(-0.5, 0.5, (R * P, n)), jnp.float32)
+    L = jnp.asarray(rng.normal(size=R * P), jnp.float32)
+    G = jnp.asarray(rng.normal(size=(R * P, n)) * rng.uniform(0.1, 10, (R * P, 1)), jnp.float32).at[:P].set(0.0)
+    literal = optim.make("gc-pfo", population=R * P, particles=P, iterations=5)
+    tell = optim.jitted(literal, "tell")
+    start = literal.init(jax.random.PRNGKey(0), n)
+    ref = tell(start, X, L, G)
+    other = {"cov_from": "evaluated", "loss_scaling": "standardize", "grad_norm": "unit", "zero_grad": "isotropic"}
+    assert set(other) == {k for k, _, _ in pfo.SWITCHES}
+    for k, v in other.items():
+        a = optim.make("gc-pfo", population=R * P, particles=P, iterations=5, **{k: v})
+        assert optim.jitted(a, "tell") is tell
+        state = a.init(jax.random.PRNGKey(0), n)
+        flipped = [name for _, _, name in pfo.SWITCHES if bool(state.hp[name]) != bool(start.hp[name])]
+        assert flipped == [name for f, _, name in pfo.SWITCHES if f == k]
+        new = tell(state, X, L, G)
+        moved = np.abs(np.asarray(new.x) - np.asarray(ref.x)).max(axis=(1, 2)) > 1e-6  # per region
+        # region 0 has no gradient: the isotropic fallback moves it (and only it); another reading
+        # of the gradients does not, another resampling may
+        if k == "zero_grad":
+            assert moved.tolist() == [True, False]
+        else:
+            assert moved[1] and (k == "loss_scaling" or not moved[0]), k

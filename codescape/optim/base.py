@@ -10,7 +10,10 @@ hyperparameters, with three pure functions over an immutable state pytree::
 Numeric hyperparameters (``sigma``, ``learning_rate``, ...) are copied into the
 state by ``init`` and read from there by ``ask``/``tell``, so a sweep over them
 reuses one compilation: :func:`jitted` caches the compiled ``ask``/``tell`` per
-algorithm class and static fields only.
+algorithm class and static fields only (:meth:`Algorithm.static`). An
+algorithm may keep more in its state: GC-PFO keeps the planned ``iterations``
+and its readings (``cov_from``, ...) there as well, so that every budget and
+every reading shares one program.
 
 Losses are minimised. A NaN loss is replaced by ``+inf`` before any algorithm
 sees it (worst, never best) and a non-finite gradient by zeros.
@@ -52,6 +55,10 @@ class Algorithm:
     name: ClassVar[str] = "base"
     uses_grad: ClassVar[bool] = False
     numeric: ClassVar[tuple[str, ...]] = ()
+    #: whether ``ask``/``tell`` read ``self.iterations``, so that each planned length compiles
+    #: its own program (the safe default for a new algorithm). The built-in ones do not: GC-PFO's
+    #: schedules read it from the state, and the others do not use it.
+    reads_iterations: ClassVar[bool] = True
 
     population: int = 500
     iterations: int = 100
@@ -77,8 +84,11 @@ class Algorithm:
         return {k: jnp.asarray(getattr(self, k), dtype) for k in self.numeric}
 
     def static(self) -> "Algorithm":
-        """This algorithm with numeric fields at their defaults: the jit cache key."""
+        """This algorithm with numeric fields (and ``iterations`` unless it ``reads_iterations``)
+        at their defaults: the jit cache key."""
         defaults = {f.name: f.default for f in dataclasses.fields(self) if f.name in self.numeric}
+        if not self.reads_iterations:
+            defaults["iterations"] = Algorithm.iterations
         return dataclasses.replace(self, **defaults)
 
     # interface -------------------------------------------------------------

@@ -68,6 +68,7 @@ class EvoState:
 @dataclass(frozen=True)
 class _Evosax(Algorithm):
     numeric: ClassVar[tuple[str, ...]] = ("sigma",)
+    reads_iterations: ClassVar[bool] = False
     sigma: float = 0.2
 
     def validate(self):

@@ -36,6 +36,7 @@ class GradState:
 class _OptaxBaseline(Algorithm):
     uses_grad: ClassVar[bool] = True
     numeric: ClassVar[tuple[str, ...]] = ("learning_rate",)
+    reads_iterations: ClassVar[bool] = False
     learning_rate: float = 0.01
 
     def validate(self):

@@ -18,7 +18,9 @@ Per iteration ``i`` of ``iters``, for each of ``R`` regions of ``P`` particles
 PFO is the same filter with ``beta = I``. The perturbation covariance of GC-PFO
 is ``sigma^2 V Lambda~^2 V^T``.
 
-Choices the paper leaves open, each an option (defaults = the literal reading):
+Choices the paper leaves open, each an option (defaults = the literal reading;
+the four string choices are read at run time from bools in the state, ``SWITCHES``,
+so every combination shares one compiled ``ask``/``tell``):
 
 * ``kappa`` (default 5.0): annealing rate.
 * ``cov_from``: ``"resampled"`` (default; Algorithm 1 computes C after the
@@ -84,6 +86,9 @@ COV_FROM = ("resampled", "evaluated")
 LOSS_SCALING = ("raw", "standardize")
 ZERO_GRAD = ("keep", "isotropic")
 GRAD_NORM = ("raw", "unit")
+#: the choices read at run time from a bool in ``state.hp``: (field, value, the bool's name)
+SWITCHES = (("cov_from", "resampled", "cov_resampled"), ("loss_scaling", "standardize", "loss_standardize"),
+            ("grad_norm", "unit", "grad_unit"), ("zero_grad", "isotropic", "zero_isotropic"))
 
 #: per-region diagnostics recorded at every ``tell`` (:meth:`GCPFO.diagnostics`)
 DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen")
@@ -117,19 +122,21 @@ def temperature(i, iters, kappa):
     return 1.0 / (1.0 + kappa * (i / iters))  # Algorithm 1: tau_t = 1 / (1 + kappa i / iters)
 
 
-def resampling_probabilities(losses, tau, scaling: str = "raw"):
+def resampling_probabilities(losses, tau, scaling="raw"):
     """``p_j ∝ exp(-L_j / tau)`` over the last axis (Algorithm 1, Resample).
 
     Non-finite losses get probability zero; a row with no finite loss is uniform.
     ``scaling="standardize"`` first maps the finite losses of each row to zero
-    mean and unit standard deviation.
+    mean and unit standard deviation. ``scaling`` may also be a (traced) bool:
+    True standardises.
     """
     finite = jnp.isfinite(losses)
-    if scaling == "standardize":
+    standardize = scaling == "standardize" if isinstance(scaling, str) else scaling
+    if standardize is not False:
         n = jnp.maximum(finite.sum(-1, keepdims=True), 1)
         mean = jnp.sum(jnp.where(finite, losses, 0.0), -1, keepdims=True) / n
         var = jnp.sum(jnp.where(finite, (losses - mean) ** 2, 0.0), -1, keepdims=True) / n
-        losses = (losses - mean) / jnp.sqrt(var + 1e-12)
+        losses = jnp.where(standardize, (losses - mean) / jnp.sqrt(var + 1e-12), losses)
     logits = jnp.where(finite, -losses / tau, -jnp.inf)  # Algorithm 1: p_rj ∝ exp(-L_rj / tau)
     any_finite = finite.any(-1, keepdims=True)
     logits = jnp.where(any_finite, logits, 0.0)
@@ -203,6 +210,7 @@ class GCPFO(Algorithm):
     name: ClassVar[str] = "gc-pfo"
     uses_grad: ClassVar[bool] = True
     numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread")
+    reads_iterations: ClassVar[bool] = False  # the schedules read state.hp["iterations"]
 
     particles: int = 50
     sigma: float = 0.2
@@ -253,10 +261,13 @@ class GCPFO(Algorithm):
             # the planned iterations of the schedules (Algorithm 1's tau_i, the no-P2 k_i): in the
             # state, not the compiled program, so that every budget and restart shares one program
             "iterations": jnp.asarray(self.iterations, dtype),
+            # the readings (cov_from, loss_scaling, grad_norm, zero_grad) as switches in the state,
+            # so that every reading shares one program (the study runs all of them)
+            **{name: jnp.asarray(getattr(self, k) == v) for k, v, name in SWITCHES},
         }
 
     def static(self) -> "GCPFO":
-        return dataclasses.replace(super().static(), iterations=Algorithm.iterations)
+        return dataclasses.replace(super().static(), **{k: getattr(GCPFO, k) for k, _, _ in SWITCHES})
 
     def init(self, key, dim: int, morphology=None) -> PFOState:
         key, k_mean, k_x = jax.random.split(key, 3)
@@ -298,27 +309,25 @@ class GCPFO(Algorithm):
 
         # Algorithm 1, Resample: p_rj ∝ exp(-L_rj / tau_i)
         tau = temperature(i.astype(L.dtype), state.hp["iterations"], state.hp["kappa"])
-        probs = resampling_probabilities(L, tau, self.loss_scaling)  # (R, P)
+        hp = state.hp
+        probs = resampling_probabilities(L, tau, hp["loss_standardize"])  # (R, P)
         idx = jax.vmap(lambda k, p: jax.random.choice(k, P, (P,), p=p))(jax.random.split(k_res, R), probs)
         x_res = jnp.take_along_axis(X, idx[..., None], axis=1)  # (R, P, n)
 
         if self.uses_grad:
             G = grads.reshape(R, P, n)
             G = jnp.where(jnp.isfinite(L)[..., None] & jnp.isfinite(G), G, 0.0)
-            if self.grad_norm == "unit":
-                norm = jnp.linalg.norm(G, axis=2, keepdims=True)
-                G = G / jnp.where(norm > 0, norm, 1.0)
-            if self.cov_from == "resampled":
-                G = jnp.take_along_axis(G, idx[..., None], axis=1)
+            norm = jnp.linalg.norm(G, axis=2, keepdims=True)
+            G = jnp.where(hp["grad_unit"], G / jnp.where(norm > 0, norm, 1.0), G)
+            G = jnp.where(hp["cov_resampled"], jnp.take_along_axis(G, idx[..., None], axis=1), G)
             # Algorithm 1, Identify Task-Relevant Dimensions: Eqs. (3), (4), (5) per region
             lam, V = jax.vmap(gradient_eigenpairs)(G)  # (R, k), (R, n, k)
             B = jax.vmap(lambda l, v: self.directions(l, v, i, state))(lam, V)  # (R, n, k)
             eta = jax.random.normal(k_eta, (R, P, B.shape[-1]), X.dtype)
             step = jnp.einsum("rnk,rpk->rpn", B, eta)
             frozen = jnp.all(G == 0, axis=(1, 2))  # (R,)
-            if self.zero_grad == "isotropic":
-                iso = jax.random.normal(jax.random.fold_in(k_eta, 1), (R, P, n), X.dtype)
-                step = jnp.where(frozen[:, None, None], iso, step)
+            iso = jax.random.normal(jax.random.fold_in(k_eta, 1), (R, P, n), X.dtype)
+            step = jnp.where(hp["zero_isotropic"] & frozen[:, None, None], iso, step)
             total = jnp.sum(lam, axis=1)
             p = lam / jnp.where(total > 0, total, 1.0)[:, None]
             ed = jnp.where(total > 0, jnp.exp(-jnp.sum(jnp.where(p > 0, p * jnp.log(jnp.where(p > 0, p, 1.0)), 0.0), axis=1)), 0.0)
