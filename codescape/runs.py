@@ -109,12 +109,19 @@ class RunDir:
         cio.save_npz(self.path / f"{name}.npz", _stamp=stamp, **leaves, **arrays)
         cio.save_json(self.path / f"{name}.json", {**meta, "stamp": stamp})
 
-    def load_checkpoint(self, template, name: str = "checkpoint") -> tuple[Any, dict, dict]:
+    def load_checkpoint(self, template, name: str = "checkpoint", derive=None) -> tuple[Any, dict, dict]:
         """``(tree, meta, arrays)`` of a checkpoint; ``tree`` takes ``template``'s structure.
+
+        Args:
+          derive: optional ``meta -> tree`` (``template``'s structure): the state the
+            run's configuration gives at the checkpoint's restart. A hyperparameter
+            leaf (``.hp[...]``) that the checkpoint lacks, because older code kept it
+            in the compiled program (GC-PFO's ``iterations`` and readings), is taken
+            from it; those leaves are functions of the configuration only.
 
         Raises:
           ValueError: if the arrays and the metadata are from different saves, or
-            a leaf of the template is missing.
+            a leaf of the template is missing (and cannot be derived).
         """
         z = cio.load_npz(self.path / f"{name}.npz")
         meta = cio.load_json(self.path / f"{name}.json")
@@ -123,7 +130,10 @@ class RunDir:
         flat, treedef = jax.tree_util.tree_flatten_with_path(template)
         keys = [f"tree{jax.tree_util.keystr(p)}" for p, _ in flat]
         missing = [k for k in keys if k not in z]
-        if missing:
+        if missing and derive is not None and all(k.startswith("tree.hp[") for k in missing):
+            derived = jax.tree_util.tree_leaves(derive(meta))
+            z.update({k: np.asarray(derived[i]) for i, k in enumerate(keys) if k in missing})
+        elif missing:
             raise ValueError(f"{self.path}/{name}: checkpoint lacks state leaves {missing}")
         tree = jax.tree_util.tree_unflatten(treedef, [_restore(v, z.pop(k)) for k, (_, v) in zip(keys, flat)])
         arrays = {k: v for k, v in z.items() if not k.startswith("tree")}

@@ -183,6 +183,29 @@ def test_resume_after_kill_equals_uninterrupted(tmp_path, algo, restarts):
     assert len(rows) == 9 and rows[-1]["evaluations"] == 900
 
 
+def test_a_checkpoint_of_older_code_resumes_the_same(tmp_path):
+    """Older code kept GC-PFO's planned iterations and readings in the compiled program, so
+    its checkpoints lack those leaves of the state: they come from the configuration at the
+    checkpoint's restart."""
+    task = tasks.make("locomotion_84", steps=30)
+    kw = dict(budget=800, seed=5, population=100, restarts=True, patience=1, max_restart_iterations=3,
+              loss_scaling="standardize")
+    full = cs.optimize(task, "gc-pfo", **kw)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        cs.optimize(task, "gc-pfo", out=out, checkpoint_every=2, stop_after=5, **kw)
+    z = cs.io.load_npz(out / "checkpoint.npz")
+    newer = [k for k in z if k.startswith("tree.hp[") and "sigma" not in k and "kappa" not in k and "eps" not in k
+             and "init_spread" not in k]
+    assert len(newer) == 5  # iterations and the four switches
+    cs.io.save_npz(out / "checkpoint.npz", **{k: v for k, v in z.items() if k not in newer})
+    assert cs.io.load_json(out / "checkpoint.json")["restart_idx"] >= 1
+    resumed = cs.optimize(task, "gc-pfo", out=out, resume=True, checkpoint_every=2, **kw)
+    assert resumed.column("iter_best_loss").tolist() == full.column("iter_best_loss").tolist()
+    assert resumed.column("restart").tolist() == full.column("restart").tolist()
+    np.testing.assert_array_equal(resumed.best_x, full.best_x)
+
+
 def test_restarts_happen():
     task = tasks.make("locomotion_84", steps=40)
     res = cs.optimize(task, "pfo", budget=1000, seed=0, population=100, restarts=True, max_restart_iterations=3)

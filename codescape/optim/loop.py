@@ -267,7 +267,8 @@ def _save(run: RunDir | None, ls: LoopState, state) -> None:
 def _resume(run: RunDir, plan: RunPlan, archive_size: int):
     """``(loop state, algorithm, state)`` from the run directory's checkpoint."""
     _, template = plan.start(0, 0)  # every restart's state has the same structure
-    state, meta, arrays = run.load_checkpoint(template)
+    state, meta, arrays = run.load_checkpoint(  # older checkpoints lack some hyperparameter leaves
+        template, derive=lambda m: plan.start(int(m["restart_idx"]), int(m["restart_start"]))[1])
     ls = LoopState(best_x=arrays["best_x"], best_loss=float(arrays["best_loss"]), history=meta["history"],
                    regions=meta["regions"])
     for k in LoopState.COUNTERS:
