@@ -187,7 +187,8 @@ def test_a_checkpoint_of_older_code_resumes_the_same(tmp_path):
     """Older code kept GC-PFO's planned iterations and readings in the compiled program, so
     its checkpoints lack those leaves of the state: they come from the configuration at the
     checkpoint's restart."""
-    task = tasks.make("locomotion_84", steps=30)
+    space = tasks.DesignSpace(-np.ones(6), np.ones(6), np.arange(6) < 3)
+    task = tasks.custom(lambda x: jnp.sum(jnp.sin(3 * x) + x**2), space, name="bumpy")
     kw = dict(budget=800, seed=5, population=100, restarts=True, patience=1, max_restart_iterations=3,
               loss_scaling="standardize")
     full = cs.optimize(task, "gc-pfo", **kw)
