@@ -307,9 +307,9 @@ class GCPFO(Algorithm):
         i = state.iteration
         key, k_res, k_eta, k_mask = jax.random.split(state.key, 4)
 
-        # Algorithm 1, Resample: p_rj ∝ exp(-L_rj / tau_i)
-        tau = temperature(i.astype(L.dtype), state.hp["iterations"], state.hp["kappa"])
         hp = state.hp
+        # Algorithm 1, Resample: p_rj ∝ exp(-L_rj / tau_i)
+        tau = temperature(i.astype(L.dtype), hp["iterations"], hp["kappa"])
         probs = resampling_probabilities(L, tau, hp["loss_standardize"])  # (R, P)
         idx = jax.vmap(lambda k, p: jax.random.choice(k, P, (P,), p=p))(jax.random.split(k_res, R), probs)
         x_res = jnp.take_along_axis(X, idx[..., None], axis=1)  # (R, P, n)
