@@ -196,9 +196,10 @@ def test_a_checkpoint_of_older_code_resumes_the_same(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         cs.optimize(task, "gc-pfo", out=out, checkpoint_every=2, stop_after=5, **kw)
     z = cs.io.load_npz(out / "checkpoint.npz")
-    newer = [k for k in z if k.startswith("tree.hp[") and "sigma" not in k and "kappa" not in k and "eps" not in k
-             and "init_spread" not in k]
-    assert len(newer) == 5  # iterations and the four switches
+    from codescape.optim.pfo import SWITCHES
+
+    newer = [f"tree.hp['{n}']" for n in ("iterations", *(name for _, _, name in SWITCHES))]
+    assert all(k in z for k in newer)
     cs.io.save_npz(out / "checkpoint.npz", **{k: v for k, v in z.items() if k not in newer})
     assert cs.io.load_json(out / "checkpoint.json")["restart_idx"] >= 1
     resumed = cs.optimize(task, "gc-pfo", out=out, resume=True, checkpoint_every=2, **kw)
