@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import os
 import platform
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -110,23 +112,34 @@ def read_table(path) -> list[dict]:
 
 def load_design(path, dim: int | None = None) -> np.ndarray:
     """Load a design (normalised coordinates) from ``.npz`` (array ``x``),
-    ``.npy``, ``.json`` (a list, or an object with key ``x``) or text."""
+    ``.npy``, ``.json`` (a list, or an object with key ``x``) or text (numbers
+    separated by white space)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"design file not found: {path}")
     suffix = path.suffix.lower()
-    if suffix == ".npz":
-        z = load_npz(path)
-        if "x" not in z:
-            raise ValueError(f"{path}: an .npz design needs an array 'x'; found {sorted(z)}")
-        x = z["x"]
-    elif suffix == ".npy":
-        x = np.load(path, allow_pickle=False)
-    elif suffix == ".json":
-        obj = load_json(path)
-        x = np.asarray(obj["x"] if isinstance(obj, dict) else obj, dtype=np.float64)
-    else:
-        x = np.loadtxt(path, dtype=np.float64)
+    kinds = {".npz": "an .npz archive with an array 'x'", ".npy": "a numeric .npy array",
+             ".json": "a JSON list of numbers, or an object with key 'x'"}
+    expected = kinds.get(suffix, "a text file of numbers separated by white space")
+    try:
+        if suffix == ".npz":
+            z = load_npz(path)
+            if "x" not in z:
+                raise ValueError(f"{path}: an .npz design needs an array 'x'; found {sorted(z)}")
+            x = z["x"]
+        elif suffix == ".npy":
+            x = np.load(path, allow_pickle=False)
+        elif suffix == ".json":
+            obj = load_json(path)
+            x = np.asarray(obj["x"] if isinstance(obj, dict) else obj, dtype=np.float64)
+        else:
+            x = np.loadtxt(path, dtype=np.float64)
+        x = np.asarray(x, dtype=np.float64)
+    except (ValueError, TypeError, KeyError, OSError, EOFError, zipfile.BadZipFile) as e:
+        if str(e).startswith(f"{path}:"):
+            raise
+        raise ValueError(f"{path} is not a valid design file: expected {expected} "
+                         f"({type(e).__name__})") from None
     x = np.asarray(x, dtype=np.float64).reshape(-1)
     if dim is not None and x.shape != (dim,):
         raise ValueError(f"{path}: design has {x.size} entries, the task needs {dim}")
@@ -134,14 +147,17 @@ def load_design(path, dim: int | None = None) -> np.ndarray:
 
 
 def versions() -> dict[str, str]:
-    """Versions of Python, the platform and the numerical stack, for run records."""
+    """Versions of Python, the platform and the numerical stack (from the installed
+    distributions' metadata), and the git commit of the codescape source, for run records."""
+    from importlib import metadata
+
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
-    for mod in ("codescape", "jax", "jaxlib", "optax", "evosax", "numpy"):
+    for dist in ("codescape", "jax", "jaxlib", "optax", "evosax", "numpy"):
         try:
-            m = __import__(mod)
-            out[mod] = getattr(m, "__version__", "?")
-        except Exception:  # pragma: no cover - optional
-            out[mod] = "missing"
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "missing"
+    out.update(source_commit())  # once per process
     try:
         import jax
 
@@ -149,3 +165,21 @@ def versions() -> dict[str, str]:
     except Exception:  # pragma: no cover
         pass
     return out
+
+
+@functools.lru_cache(maxsize=1)
+def source_commit() -> dict[str, str]:
+    """``{"git_commit": sha, "git_dirty": "yes" | "no"}`` of the git checkout the
+    codescape package is imported from (``"unknown"`` outside one: an installed wheel)."""
+    import subprocess
+
+    src = Path(__file__).resolve().parent.parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=src, capture_output=True, text=True, timeout=10)
+        if sha.returncode != 0:
+            raise OSError(sha.stderr)
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=src, capture_output=True,
+                            text=True, timeout=10)
+        return {"git_commit": sha.stdout.strip(), "git_dirty": "yes" if st.stdout.strip() else "no"}
+    except (OSError, subprocess.SubprocessError):
+        return {"git_commit": "unknown", "git_dirty": "unknown"}

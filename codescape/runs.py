@@ -18,6 +18,7 @@ stored one in everything but the versions.
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -39,10 +40,24 @@ def normalise(obj):
 
 
 def record_differences(old: dict, new: dict, ignore=IGNORED) -> list[str]:
-    """``key: old -> new`` for every top-level key whose value differs (``ignore`` skipped)."""
-    old, new = normalise(old), normalise(new)
-    keys = [k for k in dict.fromkeys([*old, *new]) if k not in ignore]
-    return [f"{k}: {old.get(k, '<absent>')!r} -> {new.get(k, '<absent>')!r}" for k in keys if old.get(k) != new.get(k)]
+    """``key: old -> new`` for every setting that differs (``ignore`` skipped at the top),
+    nested settings by their dotted path (``hyperparameters.sigma: 0.2 -> 0.3``), so that
+    only what differs is named."""
+    out: list[str] = []
+
+    def walk(a, b, prefix):
+        keys = [k for k in dict.fromkeys([*a, *b]) if not (prefix == "" and k in ignore)]
+        for k in keys:
+            va, vb = a.get(k, "<absent>"), b.get(k, "<absent>")
+            if va == vb:
+                continue
+            if isinstance(va, dict) and isinstance(vb, dict):
+                walk(va, vb, f"{prefix}{k}.")
+            else:
+                out.append(f"{prefix}{k}: {va!r} -> {vb!r}")
+
+    walk(normalise(old), normalise(new), "")
+    return out
 
 
 def _restore(template, value):
@@ -117,20 +132,29 @@ class RunDir:
             run's configuration gives at the checkpoint's restart. A hyperparameter
             leaf (``.hp[...]``) that the checkpoint lacks, because older code kept it
             in the compiled program (GC-PFO's ``iterations`` and readings), is taken
-            from it; those leaves are functions of the configuration only.
+            from it; those leaves are functions of the configuration only. So is a
+            diagnostic leaf (``.diag[...]``) that older code did not record: the
+            last ``tell``'s diagnostics are already in the history, and the next
+            ``tell`` replaces them.
 
         Raises:
           ValueError: if the arrays and the metadata are from different saves, or
             a leaf of the template is missing (and cannot be derived).
         """
-        z = cio.load_npz(self.path / f"{name}.npz")
-        meta = cio.load_json(self.path / f"{name}.json")
+        try:
+            z = cio.load_npz(self.path / f"{name}.npz")
+            meta = cio.load_json(self.path / f"{name}.json")
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:  # not what save_checkpoint wrote
+            raise ValueError(
+                f"{self.path}/{name}.npz is not a valid checkpoint file ({type(e).__name__}); it cannot be "
+                f"resumed: delete {name}.npz and {name}.json there to start the run again, or choose another --out"
+            ) from None
         if int(z.pop("_stamp")) != int(meta.get("stamp", 0)):
             raise ValueError(f"{self.path}/{name}: arrays and metadata are from different saves")
         flat, treedef = jax.tree_util.tree_flatten_with_path(template)
         keys = [f"tree{jax.tree_util.keystr(p)}" for p, _ in flat]
         missing = [k for k in keys if k not in z]
-        if missing and derive is not None and all(k.startswith("tree.hp[") for k in missing):
+        if missing and derive is not None and all(k.startswith(("tree.hp[", "tree.diag[")) for k in missing):
             derived = jax.tree_util.tree_leaves(derive(meta))
             z.update({k: np.asarray(derived[i]) for i, k in enumerate(keys) if k in missing})
         elif missing:

@@ -62,6 +62,19 @@ def test_confirm_is_independent_of_batch_shape_and_float64():
     np.testing.assert_allclose(a, ref, rtol=1e-12)
 
 
+def test_confirm_is_the_float64_model_with_the_exact_sine_on_a_sensitive_gait():
+    """A design from the archive of a GC-PFO run (the main job's) whose float64 loss moved by
+    3e-3 when float64 used the float32 sine polynomial: confirm() is the model itself."""
+    from pathlib import Path
+
+    x = np.load(Path(__file__).parent / "data" / "gait_locomotion_84.npy")
+    got = cs.confirm(tasks.make("locomotion_84"), x[None])[0]
+    with jax.enable_x64(True):
+        want = float(tasks.make("locomotion_84", fast_sin=False).loss(jnp.asarray(x)))
+    assert got < -0.5  # a good gait
+    assert abs(got - want) <= 1e-9, (got, want)
+
+
 def test_archive_keeps_k_best_distinct_and_confirmation_points():
     a = Archive(3, 2)
     a.add(np.array([[0, 0], [1, 1], [0, 0], [2, 2.0]]), np.array([1.0, 0.5, 1.0, np.nan]))

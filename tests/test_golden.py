@@ -1,46 +1,14 @@
 """Numerics held fixed: every task's losses and gradients at fixed designs equal the
 stored reference (``tests/data/golden.npz``, written by ``tests/make_golden.py``).
 
-History of the reference: written before the code was reorganised; rewritten when the
-manipulation contacts changed (momentum-conserving object contacts, the finger-finger
-contact against the other finger's surface, wall friction, damping after the update,
-Manipulation_216's curvature range). The locomotion entries then stayed bit-identical
-except for one earlier intended change: the box clip passes the one-sided derivative
-at exactly +-1 (``tasks.space.clip_to_box``), so gradient entries of coordinates on a
-bound are twice what ``jnp.clip`` gave. Rewritten when the PBD engine's spring forces
-and buckling projection moved from index gathers and scatter-adds to shifted rung rows
-(``pbd.spring_forces``) and manipulation's reverse mode stored every step
-(``checkpoint_every=1``): against the previous reference, float64 agreed to 1e-14
-relative (losses and gradients of both tasks), float32 to 2e-4; locomotion unchanged.
-Then rewritten on the tasks' small settings and 16 designs (the smoke study's programs).
-Rewritten when parts of the PBD step were materialised to steer XLA:CPU's fusion
-(``codescape.physics.xla``: the object's angle's cosine and sine, the buckling blocks in
-coordinates, the particle-environment projection): against the previous reference,
-float64 agreed to 7e-15 relative (losses 1e-16), float32 to 3e-6; locomotion unchanged.
-Rewritten when manipulation's batched paths moved to sub-batches of 10 designs per device
-(``vg_sub_batch``, new ``loss_sub_batch``): the 16 designs run as 10 + 6 on one device,
-a different compiled batch shape, so float32 moved by round-off (losses 3e-6, gradients
-1e-4 relative) and float64 by 1e-14; locomotion unchanged.
-Rewritten when the object contacts were written in coordinates and the buckling
-triangle got a hand-written tangent rule (``physics.buckling.triangle_correction``): losses
-bit-identical, gradients moved by round-off (float64 1e-15, float32 1e-6 relative);
-locomotion unchanged.
-
-Rewritten on a second kind of machine (AMD EPYC with AVX2, no AVX-512; the reference
-had come from Intel Xeons): there float64 locomotion differed from the reference by
-round-off (losses 1.4e-15 and 5.7e-15, gradients 2e-13 and 3e-12 of their largest entry:
-the gaits' chaos grows round-off), everything else was bit-identical. The
-reference now records its machine (``golden_cases.machine``: the CPU model and its SIMD
-extensions), as XLA:CPU compiles for the host CPU.
-Rewritten on that machine when the object contacts came to correct only the samples
-near the object, gathered into chunks, and the buckling passes were skipped in steps
-where no triangle buckles (``pbd.Config.skip_inactive``): Manipulation_320's float64
-gradients moved by 2.1e-15 of their largest entry (sums over gathered samples),
-everything else was bit-identical.
-
-With the jax version and the machine the reference was made with, they must be
-bit-identical; with another version or on another CPU (other compiled kernels), equal
-to float round-off over the short horizon.
+The reference records the jax version and the machine it was made on (the CPU model and
+its SIMD extensions: XLA:CPU compiles for the host CPU). With both the same, the numbers
+must be bit-identical; with another jax or on another CPU (other compiled kernels), equal
+to float round-off over the short horizon. Every rewrite of the reference says in its
+commit what moved and by how much (``git log tests/data/golden.npz``); the last one:
+float64 locomotion uses the exact ``jnp.sin`` instead of the float32 polynomial, which
+moved its losses by up to 5e-9 and its gradients by up to 1.6e-6 of their largest entry;
+nothing else moved.
 """
 
 import jax

@@ -93,10 +93,13 @@ class RegionSet:
     @staticmethod
     def load(out) -> "RegionSet":
         out = Path(out)
+        if not (out / "config.json").exists():
+            raise FileNotFoundError(f"{out} is not an analysis directory (it has no config.json); "
+                                    f"write one with: codescape analyze --task TASK --out {out}")
         cfg = cio.load_json(out / "config.json")
         files = sorted((out / "regions").glob("r*.npz"))
         if not files:
-            raise FileNotFoundError(f"{out}: no finished regions")
+            raise FileNotFoundError(f"{out}: no finished regions yet (codescape analyze --out {out} resumes it)")
         rows, ev, ex, means = [], [], [], []
         for f in files:
             z = cio.load_npz(f)

@@ -59,6 +59,11 @@ def run(args) -> int:
         print(f"{task.name} / {args.algo} / seed {args.seed}: best loss {res.best_loss:.6f} ({res.precision}, "
               f"confirmed; {res.found_loss:.6f} as found) after {res.evaluations} evaluations "
               f"({time.perf_counter() - t0:.1f} s, confirmation {res.confirm_seconds:.1f} s)")
+    if res.regions:
+        frozen, total = res.frozen_region_iterations
+        print(f"regions: {frozen} of {total} region-iterations frozen (every gradient zero"
+              + ("; zero_grad=keep leaves them where they are" if res.algorithm.uses_grad else "")
+              + f"), {res.refused_moves} moves refused (not finite)")
     print(f"wrote {out}/config.json (configuration, seed, versions), {out}/history.csv (one row per iteration),")
     print(f"      {out}/best.npz (x: best confirmed design in [-1, 1]^{task.dim}, loss in float64, found_loss),")
     print(f"      {out}/diagnostics.csv (per region, GC-PFO/PFO), {out}/checkpoint.npz (for --resume)")

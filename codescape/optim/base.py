@@ -16,7 +16,7 @@ and its readings (``cov_from``, ...) there as well, so that every budget and
 every reading shares one program.
 
 Losses are minimised. A NaN loss is replaced by ``+inf`` before any algorithm
-sees it (worst, never best) and a non-finite gradient by zeros.
+sees it (worst, never best), and a gradient with any non-finite entry by zeros.
 """
 
 from __future__ import annotations
@@ -41,8 +41,11 @@ class Algorithm:
     numeric hyperparameters in ``numeric`` (read from ``state.hp`` when traced).
 
     Attributes:
-      population: candidates per iteration (set by the loop from the task).
-      iterations: planned iterations of this (re)start, for schedules.
+      population: candidates per iteration. None (default): the run loop sets it
+        from the task (``info.population``); a value set here is kept.
+      iterations: planned iterations of this (re)start, for schedules. None
+        (default): the run loop sets it from the budget; a value set here must
+        equal the loop's plan, or the run raises and names it.
       bounds: ``"clip"`` (default): candidates are clipped to the box and the
         algorithm is told the clipped candidates (its state holds what was
         evaluated); ``"evaluate-clipped"``: the loss sees the clipped candidate
@@ -60,16 +63,16 @@ class Algorithm:
     #: schedules read it from the state, and the others do not use it.
     reads_iterations: ClassVar[bool] = True
 
-    population: int = 500
-    iterations: int = 100
+    population: int | None = None
+    iterations: int | None = None
     bounds: str = "clip"
     init_scale: float = 0.5
 
     def __post_init__(self):
-        if self.population < 1:
-            raise ValueError(f"population must be >= 1, got {self.population}")
-        if self.iterations < 1:
-            raise ValueError(f"iterations must be >= 1, got {self.iterations}")
+        for k in ("population", "iterations"):
+            v = getattr(self, k)
+            if v is not None and (isinstance(v, bool) or int(v) != v or v < 1):
+                raise ValueError(f"{k} must be an integer >= 1, got {v!r}")
         if self.bounds not in BOUNDS:
             raise ValueError(f"bounds must be one of {BOUNDS}, got {self.bounds!r}")
         if not 0 < self.init_scale <= 1:
@@ -78,6 +81,14 @@ class Algorithm:
 
     def validate(self):
         """Check hyperparameters; raise ValueError naming the valid range."""
+
+    def require(self, field_name: str) -> int:
+        """``population`` or ``iterations``, which must be set by now."""
+        v = getattr(self, field_name)
+        if v is None:
+            raise ValueError(f"{self.name}: {field_name} is not set; pass {field_name}=... "
+                             "(codescape.optimize sets it from the task and the budget)")
+        return int(v)
 
     def hp(self, dtype=jnp.float32) -> dict[str, jax.Array]:
         """The numeric hyperparameters as arrays (stored in the state)."""
@@ -114,12 +125,13 @@ class Algorithm:
 
 
 def sanitize(losses, grads=None):
-    """NaN/inf losses -> +inf; non-finite gradients (and those of non-finite losses) -> 0."""
+    """NaN/inf losses -> +inf; a gradient with any non-finite entry (or of a non-finite
+    loss) is missing: all zeros, never its finite entries alone."""
     finite = jnp.isfinite(losses)
     losses = jnp.where(finite, losses, jnp.inf)
     if grads is not None:
-        ok = finite[:, None] & jnp.isfinite(grads)
-        grads = jnp.where(ok, grads, 0.0)
+        ok = finite & jnp.all(jnp.isfinite(grads), axis=-1)
+        grads = jnp.where(ok[:, None], grads, 0.0)
     return losses, grads
 
 

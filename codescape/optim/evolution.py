@@ -84,7 +84,7 @@ class CMAES(_Evosax):
     name: ClassVar[str] = "cma-es"
 
     def _es(self, dim):
-        return _evosax(CMA_ES, self.population, int(dim))
+        return _evosax(CMA_ES, self.require("population"), int(dim))
 
     def init(self, key, dim: int, morphology=None) -> EvoState:
         es = self._es(dim)
@@ -114,17 +114,18 @@ class GA(_Evosax):
     name: ClassVar[str] = "ga"
 
     def _es(self, dim, sigma):
-        return SimpleGA(population_size=self.population, solution=jnp.zeros(dim), std_schedule=lambda _: sigma)
+        return SimpleGA(population_size=self.require("population"), solution=jnp.zeros(dim), std_schedule=lambda _: sigma)
 
     def init(self, key, dim: int, morphology=None) -> EvoState:
         k_mean, k_pop, k_init, key = jax.random.split(key, 4)
         sigma = jnp.asarray(self.sigma, jnp.float32)
-        es = _evosax(SimpleGA, self.population, int(dim), float(self.sigma))  # init runs eagerly: cached
+        pop = self.require("population")
+        es = _evosax(SimpleGA, pop, int(dim), float(self.sigma))  # init runs eagerly: cached
         params = es.default_params
         centre = self.uniform_start(k_mean, (dim,))
-        x0 = self.keep(centre + sigma * jax.random.normal(k_pop, (self.population, dim)))
+        x0 = self.keep(centre + sigma * jax.random.normal(k_pop, (pop, dim)))
         # a placeholder evosax state of the right structure; replaced at the first tell
-        es_state = es.init(k_init, x0, jnp.full((self.population,), jnp.inf), params)
+        es_state = es.init(k_init, x0, jnp.full((pop,), jnp.inf), params)
         return EvoState(es_state, {"evosax": params, "sigma": sigma}, key, jnp.asarray(0, jnp.int32), x0)
 
     def ask(self, key, state: EvoState):

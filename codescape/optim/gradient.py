@@ -48,7 +48,7 @@ class _OptaxBaseline(Algorithm):
 
     def init(self, key, dim: int, morphology=None) -> GradState:
         hp = self.hp()
-        x = self.uniform_start(key, (self.population, dim))
+        x = self.uniform_start(key, (self.require("population"), dim))
         return GradState(x=x, opt=self.transform(hp).init(x), hp=hp)
 
     def ask(self, key, state: GradState):

@@ -131,13 +131,12 @@ class LoopState:
 
 def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, hparams) -> RunPlan:
     """Resolve defaults and validate: the task's population unless the caller set one
-    (``population=``, a ``population`` keyword, or an Algorithm instance whose
-    population differs from its class default)."""
-    if population is None:
-        if isinstance(algo, str):
-            population = hparams.pop("population", None)
-        elif algo.population != type(algo).__dataclass_fields__["population"].default:
-            population = algo.population
+    (``population=``, a ``population`` keyword, or an Algorithm instance's own). The
+    planned ``iterations`` come from the budget; one set on the algorithm must agree."""
+    own = hparams.pop("population", None) if isinstance(algo, str) else algo.population
+    if population is not None and own is not None and int(own) != int(population):
+        raise ValueError(f"population={population} and the algorithm's population={own} differ; set one")
+    population = population if population is not None else own
     population = int(population if population is not None else default_population(task))
     budget = int(100 * population if budget is None else budget)
     if budget < population:
@@ -146,6 +145,12 @@ def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_
         raise ValueError("patience and max_restart_iterations must be >= 1")
     plan = RunPlan(task, None, int(seed), budget, population, bool(restarts), int(patience), int(max_restart_iterations))
     iters = plan.iterations_from(0)
+    given = hparams.pop("iterations", None) if isinstance(algo, str) else algo.iterations
+    if given is not None and int(given) != iters:
+        how = f"budget {budget} // population {population}" + (
+            f", at most max_restart_iterations={max_restart_iterations} per restart" if restarts else "")
+        raise ValueError(f"iterations={given} was set on the algorithm, but this run plans {iters} ({how}); "
+                         "leave iterations unset, or change the budget")
     if isinstance(algo, str):
         base = make(algo, population=population, iterations=iters, **hparams)
     else:

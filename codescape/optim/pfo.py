@@ -91,7 +91,7 @@ SWITCHES = (("cov_from", "resampled", "cov_resampled"), ("loss_scaling", "standa
             ("grad_norm", "unit", "grad_unit"), ("zero_grad", "isotropic", "zero_isotropic"))
 
 #: per-region diagnostics recorded at every ``tell`` (:meth:`GCPFO.diagnostics`)
-DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen")
+DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen", "nonfinite")
 
 
 @jax.tree_util.register_dataclass
@@ -162,6 +162,12 @@ def _thin_svd(G):
 @_thin_svd.def_vmap
 def _thin_svd_vmap(axis_size, in_batched, G):
     return jax.lax.map(_thin_svd, G), (True, True)
+
+
+def _pow2_scale(m):
+    """The power of two at ``m`` (``m / scale`` in [1, 2)); 1 where ``m`` is zero or not finite."""
+    _, e = jnp.frexp(m)
+    return jnp.where((m > 0) & jnp.isfinite(m), jnp.ldexp(jnp.ones_like(m), e - 1), jnp.ones_like(m))
 
 
 def gradient_eigenpairs(G):
@@ -235,7 +241,7 @@ class GCPFO(Algorithm):
             raise ValueError(f"eps must be >= 0, got {self.eps}")
         if self.particles < 2:
             raise ValueError(f"particles (per region) must be >= 2, got {self.particles}")
-        if self.population % self.particles:
+        if self.population is not None and self.population % self.particles:
             raise ValueError(
                 f"population ({self.population}) must be a multiple of particles per region ({self.particles})"
             )
@@ -250,7 +256,7 @@ class GCPFO(Algorithm):
 
     @property
     def regions(self) -> int:
-        return self.population // self.particles
+        return self.require("population") // self.particles
 
     def hp(self, dtype=jnp.float32):
         return {
@@ -260,7 +266,7 @@ class GCPFO(Algorithm):
             "init_spread": jnp.asarray(self.init_spread_value, dtype),
             # the planned iterations of the schedules (Algorithm 1's tau_i, the no-P2 k_i): in the
             # state, not the compiled program, so that every budget and restart shares one program
-            "iterations": jnp.asarray(self.iterations, dtype),
+            "iterations": jnp.asarray(self.require("iterations"), dtype),
             # the readings (cov_from, loss_scaling, grad_norm, zero_grad) as switches in the state,
             # so that every reading shares one program (the study runs all of them)
             **{name: jnp.asarray(getattr(self, k) == v) for k, v, name in SWITCHES},
@@ -292,9 +298,10 @@ class GCPFO(Algorithm):
         R, P, n = state.x.shape
         return state.x.reshape(R * P, n), state
 
-    # the search direction of one region: (n, k) matrix B with step sigma * B @ eta
-    def directions(self, lam, V, i, state: PFOState):
-        return bias(lam, V, V.shape[0], state.hp["eps"])
+    # the search direction of one region: (n, k) matrix B with step sigma * B @ eta; ``eps`` is
+    # Eq. (5)'s epsilon in the units of the region's (scaled) gradients
+    def directions(self, lam, V, i, state: PFOState, eps):
+        return bias(lam, V, V.shape[0], eps)
 
     def step_mask(self, key, state: PFOState, shape):
         """Multiplicative mask on the steps (all ones except in the no-P3 ablation)."""
@@ -314,15 +321,23 @@ class GCPFO(Algorithm):
         idx = jax.vmap(lambda k, p: jax.random.choice(k, P, (P,), p=p))(jax.random.split(k_res, R), probs)
         x_res = jnp.take_along_axis(X, idx[..., None], axis=1)  # (R, P, n)
 
+        eps = hp["eps"]
         if self.uses_grad:
             G = grads.reshape(R, P, n)
-            G = jnp.where(jnp.isfinite(L)[..., None] & jnp.isfinite(G), G, 0.0)
+            # a gradient with any non-finite entry, or of a non-finite loss, is missing: it adds nothing to C
+            G = jnp.where((jnp.isfinite(L) & jnp.all(jnp.isfinite(G), axis=2))[..., None], G, 0.0)
+            # each region divided by the power of two at its largest entry before the norm and the SVD,
+            # so that neither overflows; exact (the same numbers) wherever nothing overflowed, with eps
+            # scaled alike under the raw reading
+            scale = _pow2_scale(jnp.max(jnp.abs(G), axis=(1, 2)))  # (R,)
+            G = G / scale[:, None, None]
             norm = jnp.linalg.norm(G, axis=2, keepdims=True)
             G = jnp.where(hp["grad_unit"], G / jnp.where(norm > 0, norm, 1.0), G)
+            eps = jnp.where(hp["grad_unit"], eps, eps / scale / scale)  # (R,)
             G = jnp.where(hp["cov_resampled"], jnp.take_along_axis(G, idx[..., None], axis=1), G)
             # Algorithm 1, Identify Task-Relevant Dimensions: Eqs. (3), (4), (5) per region
             lam, V = jax.vmap(gradient_eigenpairs)(G)  # (R, k), (R, n, k)
-            B = jax.vmap(lambda l, v: self.directions(l, v, i, state))(lam, V)  # (R, n, k)
+            B = jax.vmap(lambda l, v, e: self.directions(l, v, i, state, e))(lam, V, eps)  # (R, n, k)
             eta = jax.random.normal(k_eta, (R, P, B.shape[-1]), X.dtype)
             step = jnp.einsum("rnk,rpk->rpn", B, eta)
             frozen = jnp.all(G == 0, axis=(1, 2))  # (R,)
@@ -331,7 +346,7 @@ class GCPFO(Algorithm):
             total = jnp.sum(lam, axis=1)
             p = lam / jnp.where(total > 0, total, 1.0)[:, None]
             ed = jnp.where(total > 0, jnp.exp(-jnp.sum(jnp.where(p > 0, p * jnp.log(jnp.where(p > 0, p, 1.0)), 0.0), axis=1)), 0.0)
-            lam_max = lam[:, 0] / (total / n + state.hp["eps"])
+            lam_max = lam[:, 0] / (total / n + eps)
         else:
             step = jax.random.normal(k_eta, (R, P, n), X.dtype)
             frozen = jnp.zeros((R,), bool)
@@ -339,8 +354,11 @@ class GCPFO(Algorithm):
         mask = self.step_mask(k_mask, state, (R, P, n))
         if mask is not None:
             step = step * mask
+        # a move that is not finite everywhere is not taken: the particle stays where it was resampled
         x_new = x_res + state.hp["sigma"] * step  # Algorithm 1, Update: x <- x + sigma beta eta
-        kept = self.keep(x_new)
+        bad = ~jnp.all(jnp.isfinite(x_new), axis=2)  # (R, P)
+        step = jnp.where(bad[..., None], 0.0, step)
+        kept = self.keep(jnp.where(bad[..., None], x_res, x_new))
         diag = {
             "survivors": jax.vmap(lambda ix: jnp.sum(jnp.zeros(P, X.dtype).at[ix].set(1.0)))(idx),
             "ed": ed,
@@ -348,6 +366,7 @@ class GCPFO(Algorithm):
             "step_rms": jnp.sqrt(jnp.mean(jnp.sum((state.hp["sigma"] * step) ** 2, axis=2), axis=1)),
             "on_bounds": jnp.mean(jnp.abs(kept) >= 1.0, axis=(1, 2)),
             "frozen": frozen,
+            "nonfinite": jnp.sum(bad, axis=1),
         }
         diag = {k: v.astype(jnp.float32) for k, v in diag.items() if k in self.diagnostic_names}
         return PFOState(x=kept, iteration=i + 1, hp=state.hp, morph=state.morph, key=key, diag=diag)
@@ -371,13 +390,13 @@ class GCPFONoP2(GCPFO):
 
     name: ClassVar[str] = "gc-pfo-no-p2"
 
-    def directions(self, lam, V, i, state):
+    def directions(self, lam, V, i, state, eps):
         n = V.shape[0]
         iters = state.hp["iterations"]
         frac = jnp.where(iters > 1, i / jnp.maximum(iters - 1, 1), 1.0)
         k = jnp.round(n - (n - 1) * jnp.clip(frac, 0.0, 1.0))
         lam = jnp.where(jnp.arange(lam.shape[0]) < k, lam, 0.0)
-        return bias(lam, V, n, state.hp["eps"])
+        return bias(lam, V, n, eps)
 
 
 @register

@@ -64,6 +64,18 @@ class Result:
     def column(self, name: str) -> np.ndarray:
         return np.asarray([row[name] for row in self.history])
 
+    @property
+    def frozen_region_iterations(self) -> tuple[int, int]:
+        """``(frozen, all)`` region-iterations: how often a region's gradients were all zero
+        (under the literal ``zero_grad="keep"`` it did not move), of all regions x iterations."""
+        return int(sum(r.get("frozen", 0) for r in self.regions)), len(self.regions)
+
+    @property
+    def refused_moves(self) -> int:
+        """Particle moves that were not finite and so were not taken (``diagnostics.nonfinite``)."""
+        v = [r.get("nonfinite") for r in self.regions]
+        return int(sum(x for x in v if x is not None and np.isfinite(x)))
+
 
 class Progress:
     """A one-line progress bar on stderr: evaluations, best loss, rate, ETA."""

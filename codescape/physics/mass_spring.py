@@ -61,9 +61,10 @@ class Config:
       contact: enable time-of-impact ground contact.
       divergence_ratio: a spring longer than this times its nominal length marks
         the design as diverged (random designs stay below 2.3x).
-      fast_sin: use a range-reduced odd polynomial for ``sin`` (max abs error
-        about 6e-8, below float32 resolution; XLA:CPU's ``sin`` is slow). Set
-        False to use ``jnp.sin``.
+      fast_sin: in float32, use a range-reduced odd polynomial for ``sin`` (max
+        abs error about 6e-8, below float32 resolution; XLA:CPU's ``sin`` is
+        slow). Set False to use ``jnp.sin``. Float64 always uses ``jnp.sin``,
+        so a float64 evaluation is the model to float64 precision.
     """
 
     dt: float = 0.004
@@ -256,7 +257,7 @@ def step(model: Model, cfg: Config, params: Params, state: State, t) -> State:
     n_act = model.n_actuators
     if n_act:
         phase = params.omega * (jnp.asarray(t, dtype) * dt) + params.phi
-        s = fast_sin(phase) if cfg.fast_sin else jnp.sin(phase)
+        s = fast_sin(phase) if cfg.fast_sin and dtype == jnp.float32 else jnp.sin(phase)
         act = params.A * s  # (n_act, B)
         if model.actuators_first:
             target = jnp.concatenate([params.l0[:n_act] * (1 + act), params.l0[n_act:]], axis=0)

@@ -249,7 +249,7 @@ def spring_forces(ladder: Ladder, k, target, x):
     forces = []
     for (a, b), kk, tt in zip(ends, jnp.split(k, cuts), jnp.split(target, cuts)):
         d = a - b
-        length = jnp.sqrt(d[:, :, 0] ** 2 + d[:, :, 1] ** 2) + 1e-6
+        length = jnp.sqrt(d[:, :, 0] ** 2 + d[:, :, 1] ** 2 + 1e-24) + 1e-6  # 1e-24: a finite derivative at zero length
         kk, tt = kk.reshape(length.shape), tt.reshape(length.shape)
         forces.append((kk * (length - tt) / length)[:, :, None] * d)  # on b; -force on a
     f_rung, f_s0, f_s1, f_da, f_db = forces

@@ -34,7 +34,7 @@ import numpy as np
 from .. import io as cio
 from ..runs import normalise
 
-__all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "KINDS"]
+__all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "inputs", "KINDS"]
 
 KINDS = ("optimize", "init", "landscape", "render", "pack")
 
@@ -110,6 +110,13 @@ class Cell:
 
 def cell_dir(root, cell: Cell) -> Path:
     return Path(root) / "cells" / cell.id
+
+
+def inputs(cell: Cell) -> list[str]:
+    """Files of *other* cells that ``cell`` reads, relative to the study root (a
+    ``render`` cell reads its source cell's ``best.npz``): an executor whose workers
+    do not share the study directory must send them along."""
+    return [str(cell.extra["design"])] if cell.kind == "render" else []
 
 
 def is_done(root, cell: Cell) -> bool:

@@ -114,7 +114,7 @@ def curves(records):
 
 def best_config_records(root, sc, task, algo, best):
     """Benchmark records of ``algo`` at its selected configuration."""
-    cells = [c for c in pl.benchmark_cells(sc, task) if c.algo == algo and c.hparams == best["hparams"]
+    cells = [c for c in pl.benchmark(sc, task, root) if c.algo == algo and c.hparams == best["hparams"]
              and c.population == best["population"]]
     return records(root, cells)
 
@@ -161,6 +161,15 @@ def rows_of(records):
 
     return benchmark_rows(records)
 
+
+
+def population(sc, task: str) -> int:
+    """GC-PFO's candidates per iteration on ``task`` at this scale (the task's default if unset)."""
+    import json
+
+    from .cells import _make_task
+
+    return int(sc.population.get(task) or _make_task(task, json.dumps(dict(sc.tasks[task]), sort_keys=True)).info.population)
 
 
 def machine() -> str:

@@ -12,15 +12,20 @@ the paper's protocol is in the docstrings of the functions below.
 
 from __future__ import annotations
 
+import math
+
 from .cells import Cell
 from .scales import PARTS, READINGS, TASKS, Scale
 
-__all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_cells", "BASELINES", "ALGORITHMS"]
+__all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_cells", "benchmark", "extensions",
+           "BASELINES", "ALGORITHMS", "TUNED"]
 
 #: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
 BASELINES = ("sgd", "adam", "cma-es", "ga")
 ALGORITHMS = ("gc-pfo", "pfo", *BASELINES)
 ABLATIONS = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
+#: the tuned hyperparameter of each baseline, the one whose grid is extended past an edge
+TUNED = {"sgd": "learning_rate", "adam": "learning_rate", "cma-es": "sigma", "ga": "sigma"}
 
 
 def parse_only(only, scale: Scale) -> tuple[tuple, tuple]:
@@ -66,6 +71,63 @@ def grid(scale: Scale, task: str) -> list[tuple[str, dict, int | None]]:
 def benchmark_cells(scale: Scale, task: str) -> list[Cell]:
     keep = scale.exploration_keep if task == scale.exploration_task else 0
     return [_run(scale, task, a, hp, s, population=p, keep=keep) for a, hp, p in grid(scale, task) for s in scale.seeds]
+
+
+def _grid_value(v: float) -> float:
+    return float(f"{v:.6g}")
+
+
+def extensions(scale: Scale, task: str, rows: list[dict], cells: list[Cell]) -> list[Cell]:
+    """The next wave of grid extensions: for each baseline whose selected value of its tuned
+    hyperparameter (``TUNED``) is the smallest or the largest of those run at its selected
+    population, the next value beyond it with the grid's spacing there (the ratio of the two
+    outermost values: the grids are geometric), every seed; at most
+    ``scale.grid_extensions`` values beyond each end of the scale's grid."""
+    from .summarise import select_best
+
+    best = select_best([r for r in rows if r["task"] == task])
+    base = {a: sorted({float(c.hparams[k]) for c in benchmark_cells(scale, task) if c.algo == a})
+            for a, k in TUNED.items()}
+    out = []
+    for algo, key in TUNED.items():
+        b = best.get((task, algo))
+        if b is None or key not in b["hparams"] or len(base[algo]) < 2 or not math.isfinite(b["mean"]):
+            continue
+        ran = sorted({float(c.hparams[key]) for c in cells if c.algo == algo and c.population == b["population"]
+                      and set(c.hparams) == {key}})
+        v, lo, hi = float(b["hparams"][key]), ran[0], ran[-1]
+        g = base[algo]
+        if v == lo and sum(x < g[0] for x in ran) < scale.grid_extensions:
+            new = _grid_value(lo * g[0] / g[1])
+        elif v == hi and sum(x > g[-1] for x in ran) < scale.grid_extensions:
+            new = _grid_value(hi * g[-1] / g[-2])
+        else:
+            continue
+        keep = scale.exploration_keep if task == scale.exploration_task else 0
+        out += [_run(scale, task, algo, {key: new}, s, population=b["population"], keep=keep) for s in scale.seeds]
+    return out
+
+
+def benchmark(scale: Scale, task: str, root=None) -> list[Cell]:
+    """The benchmark's cells on ``task``: the grid (:func:`benchmark_cells`) and, once they
+    have finished in the study directory ``root``, its extensions past an edge, wave by
+    wave (:func:`extensions`), up to the first wave not yet finished."""
+    cells = benchmark_cells(scale, task)
+    if root is None:
+        return cells
+    from .cells import is_done, load
+
+    while all(is_done(root, c) for c in cells):
+        rows = []
+        for c in cells:
+            r = load(root, c)
+            rows.append({"task": task, "algo": c.algo, "hparams": c.hparams, "population": c.population,
+                         "seed": c.seed, "best_loss": r["result"]["best_loss"]})
+        new = extensions(scale, task, rows, cells)
+        if not new:
+            break
+        cells = cells + new
+    return cells
 
 
 def ablation_cells(scale: Scale) -> list[Cell]:

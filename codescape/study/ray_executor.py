@@ -8,6 +8,8 @@ task name or for all). Where its files go (``storage``):
   directory, seeded with whatever the study directory already holds for that
   cell (a partial run's checkpoint), and sends every file back with the
   result; the driver writes them into the study directory, ``cell.json`` last.
+  The files a cell reads from other cells (:func:`~.cells.inputs`: a render's
+  design) travel with it.
   Nothing has to be shared between the machines, and the driver is the only
   writer of the study directory, so a worker that dies mid-cell leaves nothing
   half-written there. The price: a cell whose worker dies restarts from the
@@ -39,7 +41,7 @@ import time
 from pathlib import Path
 
 from .. import io as cio
-from .cells import Cell, cell_dir, execute, failure_record
+from .cells import Cell, cell_dir, execute, failure_record, inputs
 
 __all__ = ["RayExecutor", "run_cell_remote"]
 
@@ -154,7 +156,10 @@ class RayExecutor:
                 if attempts[c.id] == 0 and on_start is not None:
                     on_start(c)
                 d = cell_dir(root, c)
-                seed = None if shared or c.kind == "pack" else (_files(root, d) if d.exists() else {})
+                seed = None
+                if not shared:
+                    seed = {} if c.kind == "pack" or not d.exists() else _files(root, d)
+                    seed.update({rel: (root / rel).read_bytes() for rel in inputs(c)})
                 pending[remote.options(**self._options(c)).remote(c, seed, shared)] = c
             next_t = min((t for t, _ in delayed), default=None)
             if not pending:

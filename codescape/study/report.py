@@ -24,8 +24,8 @@ from .. import io as cio
 from . import plan as pl
 from . import summarise as sm
 from .cells import cell_dir, is_done, load
-from .document import (NAMES, PAPER, Doc, best_config_records, curves, machine, panels, pct, plot_curves, records,
-                       rows_of, save)
+from .document import (NAMES, PAPER, Doc, best_config_records, curves, machine, panels, pct, plot_curves, population,
+                       records, rows_of, save)
 from .scales import Scale
 from .sections import landscape, readings, tsne
 
@@ -65,7 +65,7 @@ def write_report(root) -> Path:
             init[c.task] = load(root, c)["result"]
     rows_all = []
     for t in tasks:
-        rows_all += [r for r in rows_of(records(root, pl.benchmark_cells(sc, t)))]
+        rows_all += [r for r in rows_of(records(root, pl.benchmark(sc, t, root)))]
     sel = sm.select_best(rows_all)
     bench = {}
     if {"benchmark", "efficiency", "designs"} & set(parts):
@@ -92,7 +92,7 @@ def write_report(root) -> Path:
                 found = float(np.mean([r["result"]["found_best_loss"] for r in recs]))
                 imp = float(np.mean(sm.improvement(Li, best["losses"])))
                 imps[algo] = imp
-                edge = _grid_edge(sc, algo, best["hparams"])
+                edge = _grid_edge(sc, root, t, algo, best)
                 rows.append([t, NAMES[algo], json.dumps(best["hparams"]) + edge, best["population"],
                              f"{best['mean']:.4g} ± {best['std']:.2g}", found, pct(imp)])
             plot_curves(ax, groups, f"{t} (B = {sc.budget[t]}, {len(sc.seeds)} seeds; band: min-max)")
@@ -111,13 +111,28 @@ def write_report(root) -> Path:
         doc.table(["task", "GC-PFO improvement", "next best (improvement)", "margin (ours)", "margin (paper)",
                    "ours - paper"], margin_rows)
         ms = [bench[t]["margin"]["margin"] for t in bench if "margin" in bench[t]]
+        n_edge = sum(1 for r in rows if str(r[2]).endswith("(edge of the grid)"))
+        n_tuned = sum(1 for r in rows if r[1] in {NAMES[a] for a in pl.TUNED})
         if ms:
             summary["margin_mean"] = float(np.mean(ms))
+            iters = ", ".join(f"{t}: B = {sc.budget[t]}, {sc.budget[t] // population(sc, t)} iterations"
+                              for t in bench if "margin" in bench[t])
             doc.p(f"Mean margin over the tasks run: {pct(float(np.mean(ms)))} (paper: {PAPER['margin_mean']:.0f}% over "
                   f"all four tasks). "
-                  + ("GC-PFO is not the best algorithm on every task here; the table says where." if min(ms) < 0 else
-                     "GC-PFO leads on every task run."))
+                  + ("GC-PFO is not the best algorithm on every task here; the table says where. " if min(ms) < 0 else
+                     "GC-PFO leads on every task run. ")
+                  + f"Caveats: the {sc.name} scale ({iters} of GC-PFO per run); {len(sc.seeds)} seeds; {n_edge} of "
+                  f"{n_tuned} tuned baseline selections sit on an edge of their grid after its extension.")
+        summary["selections_on_an_edge"] = {"edge": n_edge, "tuned": n_tuned}
         doc.table(head, rows)
+        ext = _extension_rows(sc, root, tasks, sel)
+        summary["grid_extensions"] = ext
+        doc.p(f"Grid extensions: a tuned baseline whose selected value was the smallest or largest of its grid was run "
+              f"at the next value beyond it (the grid's spacing, every seed), until the selected value was inside or "
+              f"{sc.grid_extensions} values beyond the grid's end had been run. "
+              + ("Every extension:" if ext else "None was needed."))
+        if ext:
+            doc.table(["task", "algorithm", "hyperparameter", "values added", "selected", "still on an edge"], ext)
         doc.figure(path, "Confirmed best loss vs evaluations, each algorithm at its best hyperparameters: mean over "
                          f"seeds, band min-max ({sc.name} scale).")
         for t in tasks:
@@ -198,7 +213,7 @@ def write_report(root) -> Path:
         doc.table(["variant", "confirmed best (mean ± std)", "improvement", "gap to GC-PFO (ours)", "gap (paper)"], rows)
         fig, axes = panels(1)
         plot_curves(axes[0], by, f"{t} (B = {sc.ablation_budget or sc.budget[t]}, {len(sc.seeds)} seeds)")
-        iters = (sc.ablation_budget or sc.budget[t]) // (sc.population.get(t) or 500)
+        iters = (sc.ablation_budget or sc.budget[t]) // population(sc, t)
         if iters <= 20:
             doc.p(f"Note: these runs have {iters} iterations; w/o P3 restricts the steps only from iteration 20 on "
                   "(the paper's rule), so at this scale it equals GC-PFO.")
@@ -255,22 +270,52 @@ def _tuplify(sc: Scale) -> Scale:
     return dataclasses.replace(sc, evo_populations=ev)
 
 
-def _grid_edge(sc, algo, hp) -> str:
-    """' (edge of the grid)' when the selected value is the grid's smallest or largest."""
-    grid = {"sgd": ("learning_rate", sc.learning_rates), "adam": ("learning_rate", sc.learning_rates),
-            "cma-es": ("sigma", sc.evo_sigmas), "ga": ("sigma", sc.evo_sigmas)}.get(algo)
-    if grid is None or len(grid[1]) < 2 or grid[0] not in hp:
+def _grid(sc, root, task, algo, population) -> tuple[str, list[float], list[float]]:
+    """``(hyperparameter, the scale's grid, the values run past it)`` of a tuned baseline at
+    one population."""
+    key = pl.TUNED[algo]
+    cells = [c for c in pl.benchmark(sc, task, root) if c.algo == algo and set(c.hparams) == {key}]
+    base = sorted({float(c.hparams[key]) for c in pl.benchmark_cells(sc, task) if c.algo == algo})
+    ran = sorted({float(c.hparams[key]) for c in cells if c.population == population})
+    return key, base, [v for v in ran if v not in base]
+
+
+def _grid_edge(sc, root, task, algo, best) -> str:
+    """' (edge of the grid)' when the selected value is still the smallest or largest run
+    (after any extension: then the limit of ``grid_extensions`` was reached)."""
+    if algo not in pl.TUNED or pl.TUNED[algo] not in best["hparams"]:
         return ""
-    v = hp[grid[0]]
-    return " (edge of the grid)" if v in (min(grid[1]), max(grid[1])) else ""
+    key, base, ext = _grid(sc, root, task, algo, best["population"])
+    ran = sorted(base + ext)
+    if len(ran) < 2:
+        return ""
+    v = float(best["hparams"][key])
+    return " (edge of the grid)" if v in (ran[0], ran[-1]) else ""
+
+
+def _extension_rows(sc, root, tasks, sel) -> list[list]:
+    rows = []
+    for t in tasks:
+        for algo in pl.TUNED:
+            best = sel.get((t, algo))
+            if best is None:
+                continue
+            key, base, ext = _grid(sc, root, t, algo, best["population"])
+            if ext:
+                edge = _grid_edge(sc, root, t, algo, best)
+                rows.append([t, NAMES[algo], key, ", ".join(f"{v:.3g}" for v in ext), f"{best['hparams'][key]:.3g}",
+                             f"yes: the limit of {sc.grid_extensions} values was reached" if edge else "no"])
+    return rows
 
 
 def _time_table(doc, root, sc, parts, tasks, summary):
     """Compute minutes per task: the optimisation runs of stage 1, the landscape, stage 2, the rest."""
     from .runner import best_designs
 
-    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark_cells(sc, t)))])
-    groups = {"runs (benchmark, ablation, readings)": [c for c in pl.stage1(sc, parts, tasks) if c.kind == "optimize"],
+    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark(sc, t, root)))])
+    runs = [c for c in pl.stage1(sc, parts, tasks) if c.kind == "optimize"]
+    runs += [c for t in tasks for c in pl.benchmark(sc, t, root) if c.id not in {r.id for r in runs}]
+    groups = {"runs (benchmark, ablation, readings)": runs,
               "landscape": [c for c in pl.stage1(sc, parts, tasks) if c.kind == "landscape"],
               "efficiency and bounds": pl.stage2(sc, parts, tasks, sel),
               "L_init and renderings": [c for c in pl.stage1(sc, parts, tasks) if c.kind == "init"]
@@ -289,7 +334,8 @@ def _all_cells(sc, parts, tasks, root):
     from .runner import best_designs
 
     cells = pl.stage1(sc, parts, tasks)
-    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark_cells(sc, t)))])
+    cells += [c for t in tasks for c in pl.benchmark(sc, t, root) if c.id not in {x.id for x in cells}]
+    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark(sc, t, root)))])
     cells += pl.stage2(sc, parts, tasks, sel)
     cells += pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
     return cells

@@ -187,8 +187,15 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
 
     s1 = pl.stage1(sc, parts, tasks)
     r1 = _run_stage(root, "1/3", s1, executor, prog, failed, budget, pack)
-    sel = pl.Selection([row for row in benchmark_rows(list(r1.values()))
-                        if row["id"] in {c.id for t in tasks for c in pl.benchmark_cells(sc, t)}])
+    bench_tasks = _benchmark_tasks(sc, parts, tasks)
+    while True:  # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
+        wave = [c for t in bench_tasks for c in pl.benchmark(sc, t, root) if not is_done(root, c)
+                and c.id not in failed]
+        if not wave:
+            break
+        r1.update(_run_stage(root, "1/3 (grid extension)", wave, executor, prog, failed, budget, pack))
+    bench_ids = {c.id for t in tasks for c in pl.benchmark(sc, t, root)}
+    sel = pl.Selection([row for row in benchmark_rows(list(r1.values())) if row["id"] in bench_ids])
     s2 = pl.stage2(sc, parts, tasks, sel)
     r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget, pack)
     s3 = pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
@@ -202,12 +209,22 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
     return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed, "report": path}
 
 
+def _benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
+    """The tasks whose benchmark grid stage 1 runs (so whose grid may be extended)."""
+    out = list(tasks) if {"benchmark", "efficiency", "designs"} & set(parts) else []
+    if "exploration" in parts and sc.exploration_task in tasks:
+        out.append(sc.exploration_task)
+    if "readings" in parts:
+        out += [t for t in sc.readings_tasks if t in tasks]
+    return list(dict.fromkeys(out))
+
+
 def best_designs(root: Path, sc: Scale, tasks) -> dict:
     """task -> ``best.npz`` of the lowest confirmed loss among its finished benchmark cells."""
     out = {}
     for t in tasks:
         best = None
-        for c in pl.benchmark_cells(sc, t):
+        for c in pl.benchmark(sc, t, root):
             if not is_done(root, c):
                 continue
             L = load(root, c)["result"]["best_loss"]

@@ -42,6 +42,9 @@ class Scale:
       learning_rates: SGD and Adam grid (paper: 10 values log-spaced over 3 decades).
       evo_sigmas: CMA-ES and GA step sizes.
       evo_populations: task name -> the two population sizes of CMA-ES and GA.
+      grid_extensions: how many values beyond each end of a baseline's grid the
+        study adds when the selected value sits on an edge, one at a time with
+        the grid's spacing (:func:`~codescape.study.plan.extensions`).
       efficiency_factor: ``M``: baselines run up to ``M x B`` evaluations.
       efficiency_seeds: seeds of the sample-efficiency runs.
       exploration_task, exploration_keep: t-SNE task; designs kept per iteration
@@ -67,6 +70,7 @@ class Scale:
     learning_rates: tuple = tuple(float(v) for v in np.geomspace(1e-3, 1.0, 10))
     evo_sigmas: tuple = (0.1, 0.2, 0.4, 0.8)
     evo_populations: dict = field(default_factory=dict)
+    grid_extensions: int = 3
     efficiency_factor: int = 1000
     efficiency_seeds: tuple = (0, 1, 2, 3, 4)
     exploration_task: str = "locomotion_155"
@@ -138,6 +142,7 @@ SMOKE = Scale(
     learning_rates=(0.01, 0.1),
     evo_sigmas=(0.2, 0.4),
     evo_populations=_per_task((16,)),  # one batch shape for every algorithm: one compilation per task
+    grid_extensions=1,
     efficiency_factor=2,
     efficiency_seeds=(0,),
     exploration_keep=4,

@@ -11,7 +11,7 @@ from .. import io as cio
 from . import plan as pl
 from . import summarise as sm
 from .cells import cell_dir, is_done, load
-from .document import COLOURS, NAMES, PAPER, best_config_records, panels, plt_, records, rows_of, save
+from .document import COLOURS, NAMES, PAPER, best_config_records, panels, plt_, population, records, rows_of, save
 from .scales import READINGS, TASKS
 
 def tsne(root, sc, sel, figs):
@@ -23,7 +23,7 @@ def tsne(root, sc, sel, figs):
         best = sel.get((t, algo))
         if best is None:
             continue
-        cells = [c for c in pl.benchmark_cells(sc, t) if c.algo == algo and c.hparams == best["hparams"]
+        cells = [c for c in pl.benchmark(sc, t, root) if c.algo == algo and c.hparams == best["hparams"]
                  and c.population == best["population"] and c.seed == sc.seeds[0]]
         for c in cells:
             f = cell_dir(root, c) / "explored.npz"
@@ -44,10 +44,20 @@ def tsne(root, sc, sel, figs):
         a1.scatter(Y[m, 0], Y[m, 1], s=5, color=COLOURS.get(algo), label=NAMES.get(algo, algo), alpha=0.6)
     a1.legend(fontsize=8, markerscale=3)
     a1.set_title(f"{t}: designs evaluated, by algorithm ({len(X)} points)")
-    Lc = np.clip(L, np.nanpercentile(L, 1), np.nanpercentile(L, 99))
-    s = a2.scatter(Y[:, 0], Y[:, 1], s=5, c=Lc, cmap="viridis_r")
-    fig.colorbar(s, ax=a2, label="loss as evaluated (float32)")
-    a2.set_title("by loss (lower is better)")
+    from .cells import _make_task
+
+    worst = _make_task(t, json.dumps(dict(sc.tasks[t]), sort_keys=True)).worst_loss
+    bad = ~np.isfinite(L) | (L >= worst if worst is not None else False)  # diverged: apart, not on the scale
+    ok = ~bad
+    if ok.any():
+        s = a2.scatter(Y[ok, 0], Y[ok, 1], s=5, c=L[ok], cmap="viridis_r", vmin=float(L[ok].min()),
+                       vmax=float(L[ok].max()))
+        fig.colorbar(s, ax=a2, label="loss as evaluated (float32; diverged excluded)")
+    if bad.any():
+        a2.scatter(Y[bad, 0], Y[bad, 1], s=6, marker="x", color="0.6", linewidths=0.6,
+                   label=f"diverged ({int(bad.sum())}, loss {worst:g})")
+        a2.legend(fontsize=8, loc="best")
+    a2.set_title("by loss (lower is better; colours span the non-diverged losses)")
     return save(fig, figs / "exploration_tsne.png")
 
 
@@ -155,14 +165,14 @@ def readings(doc, root, sc, tasks, figs, summary, sel, init):
             rows.append([pl.reading_label(reading), *cells, f"{np.mean(pfo):.4g}" if pfo else "—",
                          f"{diff:+.4g}" if diff is not None else "—"])
             out.setdefault(t, {})[pl.reading_label(reading)] = {"gc-pfo": vals[0], "pfo": pfo}
-        iters = sc.budget[t] // (sc.population.get(t) or 500)
+        iters = sc.budget[t] // population(sc, t)
         doc.p(f"{t}: mean confirmed best loss over {len(sc.seeds)} seeds (B = {sc.budget[t]}, {iters} iterations); PFO "
               "under the same loss scaling (it has no C). The first row is the literal reading (the benchmark's)."
               + (" w/o P3 restricts steps only from iteration 20 on (the paper's rule), so here it equals GC-PFO."
                  if iters <= 20 else ""))
         doc.table(["reading", "GC-PFO", "w/o P2", "w/o P3", "PFO", "GC-PFO - PFO (negative: GC-PFO better)"], rows)
         brow = []
-        sel_obj = pl.Selection([r for r in rows_of(records(root, pl.benchmark_cells(sc, t)))])
+        sel_obj = pl.Selection([r for r in rows_of(records(root, pl.benchmark(sc, t, root)))])
         groups: dict = {}
         for c in pl.bounds_cells(sc, t, sel_obj):
             if is_done(root, c):
