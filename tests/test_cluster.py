@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import signal
 import threading
 import time
@@ -46,14 +47,31 @@ def reference(tmp_path_factory):
     return _numbers(run_study(TINY, out, only=ONLY, progress=False, report=False)["cells"])
 
 
-@pytest.mark.parametrize("storage", ["stream", "shared"])
-def test_ray_study_equals_in_process_cell_for_cell(cluster, reference, tmp_path, storage):
-    r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(storage=storage), progress=False, report=False)
+def test_ray_study_equals_in_process_cell_for_cell(cluster, reference, tmp_path):
+    r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(storage="shared"), progress=False, report=False)
     assert not r["failed"]
     assert _numbers(r["cells"]) == reference
     for k in reference:  # every file the run directory holds is in the study directory
         d = tmp_path / "cells" / k
         assert (d / "cell.json").exists() and (d / "history.csv").exists() or (d / "init.npz").exists()
+
+
+def test_a_whole_study_on_ray_without_shared_storage(cluster, reference, tmp_path):
+    """Every stage (benchmark, landscape, efficiency, the renders that read another cell's
+    best design) on workers that share nothing with the driver (``stream`` storage)."""
+    only = ["locomotion_84", "benchmark", "efficiency", "landscape", "designs"]
+    r = run_study(TINY, tmp_path, only=only, executor=RayExecutor(storage="stream"), progress=False)
+    assert not r["failed"] and json.loads((tmp_path / "failed.json").read_text()) == {}
+    got = _numbers(r["cells"])
+    assert {k: got[k] for k in reference} == reference  # the benchmark, cell for cell as in-process
+    kinds = {rec["spec"]["kind"] for rec in r["cells"].values()}
+    assert kinds == {"optimize", "init", "landscape", "render"}
+    render = next(rec for rec in r["cells"].values() if rec["spec"]["kind"] == "render")
+    assert (tmp_path / "cells" / render["id"] / render["result"]["gif"]).stat().st_size > 0
+    page = (tmp_path / "report.html").read_text()
+    for section in ("Benchmark", "Sample efficiency", "Landscape structure", "Best co-designs"):
+        assert section in page
+    assert re.search(r"Failed cells</h2>\s*<p>None\.</p>", page)
 
 
 def test_packing_groups_seeds_and_one_numeric_hyperparameter():

@@ -76,6 +76,54 @@ def test_patterns_on_constructed_regions():
     assert p["morph_low"] < 0.2 and p["morph_high"] > 0.4
 
 
+def test_pattern_verdicts_come_from_block_bootstrap_intervals():
+    rng = np.random.default_rng(1)
+    n = 40
+    q = np.linspace(0, 1, n)
+
+    def rows(ed, morph, k90):
+        return [{"quality": qi, "k90_raw": k, "ed_raw": e, "morphology_raw": m} for qi, e, m, k in zip(q, ed, morph, k90)]
+
+    strong = sm.patterns(rows(1 + 4 * q + 0.1 * rng.normal(size=n), 0.1 + 0.4 * q, np.full(n, 2.0)), bins=4, dim=84)
+    assert strong["verdict"] == {"1": "holds", "2": "holds", "3": "holds"}
+    lo, hi = strong["ed_spearman_ci"]
+    assert 0 < lo <= strong["ed_spearman"] <= hi
+    against = sm.patterns(rows(5 - 4 * q + 0.1 * rng.normal(size=n), 0.5 - 0.4 * q, np.full(n, 60.0)), bins=4, dim=84)
+    assert against["verdict"] == {"1": "does not hold", "2": "does not hold", "3": "does not hold"}
+    noise = sm.patterns(rows(rng.normal(size=n), 0.3 + 0.05 * rng.normal(size=n), rng.integers(2, 30, n)), bins=4,
+                        dim=84)
+    assert noise["verdict"]["2"] == "inconclusive"  # a rho near 0 is no finding
+    assert sm.verdict((float("nan"), 1.0)) == "inconclusive"
+
+
+def test_a_selection_on_the_grid_edge_extends_the_grid_until_inside_or_the_limit():
+    sc = dataclasses.replace(scale("smoke"), seeds=(0, 1), learning_rates=(0.01, 0.1), evo_sigmas=(0.2, 0.4, 0.8),
+                             grid_extensions=2)
+    cells = pl.benchmark_cells(sc, "locomotion_84")
+
+    def rows(cells, loss):
+        return [{"task": c.task, "algo": c.algo, "hparams": c.hparams, "population": c.population, "seed": c.seed,
+                 "best_loss": loss(c)} for c in cells]
+
+    # SGD: the larger the rate the better (edge at 0.1); Adam best at 0.01 (low edge); CMA-ES best inside;
+    # GA: every value ties, so the first (0.2, an edge) is selected
+    def loss(c):
+        v = c.hparams.get("learning_rate", c.hparams.get("sigma"))
+        if c.algo == "sgd":
+            return -v
+        if c.algo == "adam":
+            return v
+        return abs(v - 0.4) if c.algo == "cma-es" else 0.0
+    new = pl.extensions(sc, "locomotion_84", rows(cells, loss), cells)
+    got = sorted({(c.algo, json.dumps(c.hparams)) for c in new})
+    assert got == [("adam", '{"learning_rate": 0.001}'), ("ga", '{"sigma": 0.1}'), ("sgd", '{"learning_rate": 1.0}')]
+    assert {c.seed for c in new} == {0, 1}
+    cells2 = cells + new
+    cells3 = cells2 + pl.extensions(sc, "locomotion_84", rows(cells2, loss), cells2)
+    assert {c.hparams.get("learning_rate") for c in cells3 if c.algo == "sgd"} == {0.01, 0.1, 1.0, 10.0}
+    assert all(c.algo != "sgd" for c in pl.extensions(sc, "locomotion_84", rows(cells3, loss), cells3))  # limit 2
+
+
 def test_only_names_the_valid_choices():
     with pytest.raises(ValueError, match="benchmark.*locomotion_84"):
         pl.parse_only(["benchmarks"], scale("smoke"))
@@ -165,6 +213,12 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     assert set(s["benchmark"]) == {"locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320"}
     assert set(s["patterns"]["locomotion_84"]) == {"raw", "unit", "clipped"}
     assert not json.loads((out / "failed.json").read_text())
+    # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
+    assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md
+    assert md.count("95% CI") >= 3 * 3 * 4 and set(s["patterns"]["locomotion_84"]["raw"]["verdict"]) == {"1", "2", "3"}
+    assert s["grid_extensions"] and "Every extension:" in md  # smoke's 2-value grids: every selection is an edge
+    rates = {float(d.name.split("=")[1]) for d in (out / "cells" / "locomotion_84" / "sgd").iterdir()}
+    assert rates - {0.01, 0.1}, "no extended learning rate ran"
 
 
 @pytest.mark.xdist_group("smoke")

@@ -182,6 +182,9 @@ def result_of(res) -> dict:
         "restarts": int(max((r["restart"] for r in h), default=0)),
         "search_seconds": float(h[-1]["wall_time"]) if h else 0.0,
         "confirm_seconds": float(res.confirm_seconds),
+        "frozen_region_iterations": res.frozen_region_iterations[0],
+        "region_iterations": res.frozen_region_iterations[1],
+        "refused_moves": res.refused_moves,
     }
 
 

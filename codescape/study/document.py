@@ -22,6 +22,7 @@ PAPER = {
                "manipulation_320": (39.0, None)},
     "margin_mean": 36.0,
     "efficiency": {"cma-es": 80.0, "ga": 270.0, "adam": 950.0},
+    "efficiency_task": "locomotion_155",
     "ablation_gap": {"pfo": 58.0, "gc-pfo-no-p2": 50.1, "gc-pfo-no-p3": 14.9},
     "patterns": [
         "1. within a region quality varies along a low-dimensional manifold (a steep eigenspectrum)",

@@ -47,6 +47,14 @@ def write_report(root) -> Path:
     summary["cell_seconds"] = seconds
 
     doc.h(1, f"Scale: {sc.name} — codescape study report")
+    here = cio.source_commit()
+    made = [load(root, c).get("versions", {}) for c in _all_cells(sc, parts, tasks, root) if is_done(root, c)]
+    commits = sorted({f"{v.get('git_commit', 'unknown')[:10]}{' (dirty)' if v.get('git_dirty') == 'yes' else ''}"
+                      for v in made} - {"unknown"})
+    summary["commit"] = {"report": here, "cells": commits}
+    doc.p(f"Report written at codescape commit {here['git_commit'][:10]}"
+          + {"yes": " (with uncommitted changes)", "no": " (clean tree)"}.get(here["git_dirty"], "")
+          + "; cells computed at " + (", ".join(commits) if commits else "unrecorded commits (older records)") + ".")
     doc.p(f"What was run: the study of Vaish & Brock (RA-L 2026) at the '{sc.name}' scale on {', '.join(tasks)} "
           f"(parts: {', '.join(parts)}). Every loss is a confirmed loss: the design re-evaluated alone in float64 "
           f"(codescape.confirm), not the float32 value it was found with. Cells took {seconds / 60:.1f} min of "
@@ -69,13 +77,13 @@ def write_report(root) -> Path:
     sel = sm.select_best(rows_all)
     bench = {}
     if {"benchmark", "efficiency", "designs"} & set(parts):
-        doc.h(2, "Benchmark (paper: Results, Fig. 4)")
+        doc.h(2, "Benchmark (paper: Benchmarks and Results)")
         doc.p("L_init is the mean confirmed loss of designs drawn from the distribution every algorithm starts from "
               f"(uniform in [-0.5, 0.5]^n, {sc.init_designs} designs, seed 0). Improvement = (L_init - L_best) / |L_init|; "
               "each algorithm at its best hyperparameters (lowest mean confirmed best loss over seeds). GC-PFO's margin = "
               "(imp_GC-PFO - imp_next) / |imp_next| over the best of SGD, Adam, CMA-ES and GA.")
         head = ["task", "algorithm", "best hyperparameters", "population", "confirmed best (mean ± std)",
-                "as found (mean)", "improvement"]
+                "as found (mean)", "improvement", "frozen region-iterations (all seeds)"]
         rows, margin_rows = [], []
         fig, axes = panels(len(tasks))
         for ax, t in zip(axes, tasks):
@@ -94,7 +102,7 @@ def write_report(root) -> Path:
                 imps[algo] = imp
                 edge = _grid_edge(sc, root, t, algo, best)
                 rows.append([t, NAMES[algo], json.dumps(best["hparams"]) + edge, best["population"],
-                             f"{best['mean']:.4g} ± {best['std']:.2g}", found, pct(imp)])
+                             f"{best['mean']:.4g} ± {best['std']:.2g}", found, pct(imp), _frozen(recs)])
             plot_curves(ax, groups, f"{t} (B = {sc.budget[t]}, {len(sc.seeds)} seeds; band: min-max)")
             bench[t] = {"L_init": Li, "improvement": imps, "selection": {a: sel[(t, a)] for a in groups}}
             base = {a: v for a, v in imps.items() if a in pl.BASELINES}
@@ -142,7 +150,7 @@ def write_report(root) -> Path:
 
     # ---------------------------------------------------------------- efficiency
     if "efficiency" in parts:
-        doc.h(2, "Sample efficiency (paper: Fig. 5b)")
+        doc.h(2, "Sample efficiency (paper: Co-Design Space Exploration)")
         doc.p(f"Each baseline at its best hyperparameters with the restart rule (patience 10, at most 250 iterations "
               f"per restart) up to M x B = {sc.efficiency_factor} x B evaluations; the factor is the evaluations it "
               "needed until its confirmed best-so-far reached GC-PFO's mean final confirmed loss, over B (an upper "
@@ -165,20 +173,28 @@ def write_report(root) -> Path:
                 f = sm.efficiency_factor(curves(recs), target, sc.budget[t])
                 eff.setdefault(t, {})[c_algo] = f
                 ours = f"{f['median']:.3g}x" if f["median"] is not None else f"> {f['max_factor']:.3g}x (never)"
+                if f["median"] is not None and f["median"] < 1:
+                    ours += " (below 1: this baseline beat GC-PFO within B)"
+                seeds = [r["spec"]["seed"] for r in recs]
+                per_seed = ", ".join(f"seed {s_}: " + (f"{v:.3g}x" if v is not None else "never")
+                                     for s_, v in zip(seeds, f["factors"]))
                 paper = PAPER["efficiency"].get(c_algo)
-                rows.append([t, NAMES[c_algo], ours, f"{f['reached']}/{f['runs']}",
-                             f"{paper:.0f}x" if paper else "— (paper: plateaus)"])
+                if t != PAPER["efficiency_task"]:
+                    paper_cell = "— (the paper measures it on Locomotion_155 only)"
+                else:
+                    paper_cell = f"{paper:.0f}x" if paper else "— (paper: not stated)"
+                rows.append([t, NAMES[c_algo], ours, f"{f['reached']}/{f['runs']}", per_seed, paper_cell])
             plot_curves(ax, groups, f"{t}: baselines up to {sc.efficiency_factor} x B", budget_line=sc.budget[t],
                          target=target)
-        doc.table(["task", "baseline", "evaluations / B to reach GC-PFO (ours)", "runs that reached it",
-                   "paper (all tasks)"], rows)
+        doc.table(["task", "baseline", "evaluations / B to reach GC-PFO (ours, median over seeds that did)",
+                   "runs that reached it", "per seed", "paper (Locomotion_155, M = 1000)"], rows)
         doc.figure(save(fig, figs / "efficiency.png"), f"Sample efficiency ({sc.name} scale): dotted line B, dashed "
                                                         "line GC-PFO's mean final confirmed loss.")
         summary["efficiency"] = eff
 
     # ---------------------------------------------------------------- exploration
     if "exploration" in parts and sc.exploration_task in tasks:
-        doc.h(2, f"Exploration (paper: Fig. 5a), {sc.exploration_task}")
+        doc.h(2, f"Exploration (paper: Co-Design Space Exploration), {sc.exploration_task}")
         p = tsne(root, sc, sel, figs)
         if p is not None:
             doc.figure(p, f"t-SNE of designs evaluated by each algorithm at its best hyperparameters (seed 0; "
@@ -190,7 +206,7 @@ def write_report(root) -> Path:
     # ---------------------------------------------------------------- ablation
     if "ablation" in parts and sc.ablation_task in tasks:
         t = sc.ablation_task
-        doc.h(2, f"Ablation (paper: Fig. 5c), {t}")
+        doc.h(2, f"Ablation (paper: Ablation), {t}")
         recs = records(root, pl.ablation_cells(sc))
         by = {}
         for r in recs:
@@ -230,7 +246,7 @@ def write_report(root) -> Path:
 
     # ---------------------------------------------------------------- designs
     if "designs" in parts:
-        doc.h(2, "Best co-designs (paper: Fig. 4)")
+        doc.h(2, "Best co-designs (paper: Results)")
         from .runner import best_designs
 
         for c in pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks)):
@@ -261,6 +277,15 @@ def write_report(root) -> Path:
               "img.fig{max-width:100%}figcaption{font-size:13px;color:#444}pre{background:#f4f4f4;padding:1em;"
               "overflow:auto;font-size:12px}</style></head><body>" + "\n".join(doc.html) + "</body></html>")
     return cio.atomic_write(root / "report.html", page.encode())
+
+
+def _frozen(recs) -> str:
+    """``frozen of all`` region-iterations over the records (regions whose gradients were all zero)."""
+    got = [r["result"] for r in recs if "region_iterations" in r["result"]]
+    total = sum(g["region_iterations"] for g in got)
+    if not got or total == 0:
+        return "—"
+    return f"{sum(g['frozen_region_iterations'] for g in got)} of {total}"
 
 
 def _tuplify(sc: Scale) -> Scale:

@@ -65,7 +65,7 @@ def landscape(doc, root, sc, tasks, figs, summary):
     from ..analysis import figures as af
     from ..analysis.regions import RegionSet
 
-    doc.h(2, "Landscape structure (paper: Identifying Landscape Structure, Figs. 2-3)")
+    doc.h(2, "Landscape structure (paper: Identifying Landscape Structure)")
     doc.p(f"Regions along a PFO trajectory ({sc.landscape_regions} per task at this scale; paper 1,000), N samples per "
           "region with sigma = 0.2. Each pattern is stated as numbers under three readings of the gradients: raw (the "
           "paper), unit-normalised (every sample weighs the same in C) and norm-clipped (norms above the region's "
@@ -77,13 +77,14 @@ def landscape(doc, root, sc, tasks, figs, summary):
     if not dirs:
         doc.p("(no landscape cells have finished)")
         return
+    bins = max(2, min(10, sc.landscape_regions // 4))  # the figures' bins too
     for t, d in dirs.items():
         rs = RegionSet.load(d)
         sets_dim[t] = rs.means.shape[1]
         tail = rs.column("grad_norm_tail")
         share = rs.column("top_trace_share")
         for reading in ("raw", "unit", "clipped"):
-            p = sm.patterns(rs.rows, reading)
+            p = sm.patterns(rs.rows, reading, bins=bins, dim=sets_dim[t])
             pats.setdefault(t, {})[reading] = p
             rows.append([t, reading, f"{p['k90_median']:.3g} ({p['k90_min']:.0f}-{p['k90_max']:.0f}) of {rs.means.shape[1]}",
                          p["ed_median"], p["ed_slope"], p["ed_spearman"], p["morph_low"], p["morph_high"],
@@ -93,20 +94,30 @@ def landscape(doc, root, sc, tasks, figs, summary):
                "ED vs quality Spearman", "morphology share, lowest-quality bin", "highest-quality bin",
                "max/median gradient norm (median over regions)", "share of tr C of the largest gradient"], rows)
     verdict = []
+
+    def ci(v):
+        return f"[{v[0]:+.2f}, {v[1]:+.2f}]"
+
     for t, by in pats.items():
         dim = sets_dim[t]
         for reading, p in by.items():
-            v2 = "holds" if p["ed_spearman"] > 0 else "does not hold"
-            v3 = "holds" if abs(p["morph_high"] - 0.5) < abs(p["morph_low"] - 0.5) else "does not hold"
-            verdict.append([t, reading, f"{p['k90_median']:.3g} of {dim} dimensions",
-                            f"{v2} (Spearman {p['ed_spearman']:+.2f})",
-                            f"{v3} (morphology {p['morph_low']:.2f} -> {p['morph_high']:.2f})"])
-    doc.p("Paper: " + "; ".join(PAPER["patterns"]) + ". Pattern 2 is read as a positive rank correlation of ED with "
-          "quality; pattern 3 as the highest-quality bin closer to a 50/50 morphology/control balance than the lowest.")
-    doc.table(["task", "reading", "pattern 1: median eigenvectors for 90%", "pattern 2", "pattern 3"], verdict)
+            v = p["verdict"]
+            verdict.append([t, reading,
+                            f"{v['1']} (median {p['k90_median']:.3g} of {dim}, 95% CI [{p['k90_ci'][0]:.3g}, "
+                            f"{p['k90_ci'][1]:.3g}])",
+                            f"{v['2']} (Spearman {p['ed_spearman']:+.2f}, 95% CI {ci(p['ed_spearman_ci'])})",
+                            f"{v['3']} (morphology {p['morph_low']:.2f} -> {p['morph_high']:.2f}; balance "
+                            f"{p['morph_balance']:+.2f}, 95% CI {ci(p['morph_balance_ci'])})"])
+    doc.p("Paper: " + "; ".join(PAPER["patterns"]) + ". Each pattern is a statistic with a 95% interval from a "
+          "moving-block bootstrap over the regions (blocks of consecutive regions along the trajectory, which are "
+          "correlated): pattern 1 holds if the median number of eigenvectors for 90% of the variance lies below "
+          f"{sm.LOW_DIMENSIONAL:.0%} of the dimensions; pattern 2 if Spearman's rank correlation of ED with quality is "
+          "above 0; pattern 3 if the balance |m_low - 0.5| - |m_high - 0.5| of the morphology share m in the lowest "
+          f"and the highest of {bins} equal-width quality bins (the figures' bins) is above 0. 'Does not hold': the "
+          "whole interval on the other side; 'inconclusive': the interval straddles the threshold.")
+    doc.table(["task", "reading", "pattern 1", "pattern 2", "pattern 3"], verdict)
     summary["patterns"] = pats
     sets = {t: RegionSet.load(d) for t, d in dirs.items()}
-    bins = max(2, min(10, sc.landscape_regions // 4))
     for stem, fn, cap in (("eigenspectrum", af.plot_eigenspectrum, "cumulative explained variance per eigenvector "
                                                                     "(mean, min-max over regions; raw gradients)"),
                           ("dimensionality", lambda s, o: af.plot_dimensionality(s, o, bins), "ED vs region quality "

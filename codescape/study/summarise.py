@@ -26,7 +26,7 @@ import numpy as np
 
 __all__ = [
     "select_best", "improvement", "margin", "gap", "evaluations_to_reach", "efficiency_factor", "curve_band",
-    "patterns", "spearman", "hp_key",
+    "patterns", "spearman", "hp_key", "block_bootstrap", "verdict",
 ]
 
 
@@ -134,13 +134,64 @@ def spearman(a, b) -> float:
     return float(spearmanr(a[ok], b[ok]).statistic)
 
 
-def patterns(rows: list[dict], reading: str = "raw", bins: int = 5) -> dict:
-    """The paper's three patterns as numbers, from region rows (``analysis.ROW_COLUMNS``).
+def block_bootstrap(n: int, stat, n_boot: int = 1000, level: float = 0.95, block: int | None = None,
+                    seed: int = 0) -> tuple[float, float]:
+    """Percentile interval of ``stat(indices)`` under the moving-block bootstrap.
 
-    1. eigenvectors for 90 % of the gradient variance: median and range;
+    The regions come along one trajectory, so neighbours are correlated: each resample
+    concatenates blocks of ``block`` consecutive indices (default ``round(n ** (1/3))``,
+    at least 1) with uniformly drawn starts, cut to ``n``. Resamples whose statistic is
+    not finite are dropped; ``(nan, nan)`` if fewer than half remain.
+    """
+    if n < 3:
+        return math.nan, math.nan
+    b = max(1, int(round(n ** (1 / 3)))) if block is None else max(1, int(block))
+    rng = np.random.default_rng(seed)
+    k = -(-n // b)
+    vals = []
+    for _ in range(n_boot):
+        starts = rng.integers(0, n - b + 1, size=k)
+        idx = (starts[:, None] + np.arange(b)[None]).reshape(-1)[:n]
+        v = stat(idx)
+        if np.isfinite(v):
+            vals.append(v)
+    if len(vals) < n_boot / 2:
+        return math.nan, math.nan
+    a = (1 - level) / 2
+    return float(np.quantile(vals, a)), float(np.quantile(vals, 1 - a))
+
+
+def verdict(ci: tuple[float, float], threshold: float = 0.0, holds_above: bool = True) -> str:
+    """``holds`` / ``does not hold`` / ``inconclusive`` from a confidence interval: it holds if
+    the whole interval lies on the pattern's side of ``threshold``, does not if the whole
+    interval lies on the other side, and is inconclusive otherwise (or without an interval)."""
+    lo, hi = ci
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "inconclusive"
+    above, below = lo > threshold, hi < threshold
+    if holds_above:
+        return "holds" if above else ("does not hold" if below else "inconclusive")
+    return "holds" if below else ("does not hold" if above else "inconclusive")
+
+
+#: pattern 1 holds when 90 % of the gradient variance lies in at most this share of the dimensions
+LOW_DIMENSIONAL = 0.1
+
+
+def patterns(rows: list[dict], reading: str = "raw", bins: int = 5, dim: int | None = None,
+             n_boot: int = 1000) -> dict:
+    """The paper's three patterns as numbers, from region rows (``analysis.ROW_COLUMNS``,
+    in trajectory order), each with a 95 % moving-block bootstrap interval
+    (:func:`block_bootstrap`) and a verdict (:func:`verdict`):
+
+    1. eigenvectors for 90 % of the gradient variance: median and range; holds if the
+       interval of the median lies below ``LOW_DIMENSIONAL`` x ``dim`` (needs ``dim``);
     2. effective dimensionality against quality: least-squares slope and Spearman;
-    3. morphology contribution in the lowest and the highest quality bin
-       (equal-width bins, as the analysis figures).
+       holds if the interval of Spearman's rho lies above 0;
+    3. morphology contribution in the lowest and the highest quality bin (equal-width
+       bins, ``bins`` of them, as the analysis figures); ``balance`` =
+       ``|low - 0.5| - |high - 0.5|``, holds if its interval lies above 0 (the
+       highest-quality bin closer to 50/50).
     """
     q = np.asarray([r["quality"] for r in rows], float)
     k90 = np.asarray([r[f"k90_{reading}"] for r in rows], float)
@@ -150,18 +201,44 @@ def patterns(rows: list[dict], reading: str = "raw", bins: int = 5) -> dict:
     slope = float(np.polyfit(q[ok], ed[ok], 1)[0]) if ok.sum() >= 2 and np.ptp(q[ok]) > 0 else math.nan
     from ..analysis.figures import bin_by_quality
 
-    _, m, _, n = bin_by_quality(q, morph, bins)
+    def ends(idx):
+        _, m, _, _ = bin_by_quality(q[idx], morph[idx], bins)
+        return (float(m[0]), float(m[-1])) if m.size >= 2 else (math.nan, math.nan)
+
+    def balance(idx):
+        lo, hi = ends(idx)
+        return abs(lo - 0.5) - abs(hi - 0.5)
+
+    def k90_median(idx):
+        v = k90[idx][np.isfinite(k90[idx])]
+        return float(np.median(v)) if v.size else math.nan
+
+    n = len(rows)
+    all_idx = np.arange(n)
+    m_low, m_high = ends(all_idx)
+    ci_k90 = block_bootstrap(n, k90_median, n_boot)
+    ci_rho = block_bootstrap(n, lambda i: spearman(q[i], ed[i]), n_boot)
+    ci_bal = block_bootstrap(n, balance, n_boot)
     fk = k90[np.isfinite(k90)]
     return {
         "reading": reading,
-        "regions": int(len(rows)),
+        "regions": int(n),
         "k90_median": float(np.median(fk)) if fk.size else math.nan,
         "k90_min": float(fk.min()) if fk.size else math.nan,
         "k90_max": float(fk.max()) if fk.size else math.nan,
+        "k90_ci": ci_k90,
         "ed_median": float(np.nanmedian(ed)) if ed.size else math.nan,
         "ed_slope": slope,
         "ed_spearman": spearman(q, ed),
-        "morph_low": float(m[0]) if m.size else math.nan,
-        "morph_high": float(m[-1]) if m.size else math.nan,
+        "ed_spearman_ci": ci_rho,
+        "morph_low": m_low,
+        "morph_high": m_high,
+        "morph_balance": balance(all_idx),
+        "morph_balance_ci": ci_bal,
         "bins": int(bins),
+        "verdict": {
+            "1": verdict(ci_k90, LOW_DIMENSIONAL * dim, holds_above=False) if dim else "inconclusive",
+            "2": verdict(ci_rho, 0.0),
+            "3": verdict(ci_bal, 0.0),
+        },
     }

@@ -21,11 +21,18 @@ Design vector (normalised box; finger 0 = left, finger 1 = right)::
   above the ground, in [0.2, 2.0] (Manipulation_216 uses ``clearance``, 0.5);
   with these bounds no finger touches the object (|x| <= 2.75 incl. radius),
   the ground or a wall at t = 0 for any design in the box;
-* ``kappa``: target curvature keyframes in [-0.4, 0.4] per unit length,
-  ``K`` = 4 (216) or 5 (320) per finger half, at steps ``(k + 1) / K * T / 2``,
-  linearly interpolated from an implicit 0 at t = 0 and held after the last.
+* ``kappa``: target curvature keyframes per unit length in [-0.45, 0.45]
+  (Manipulation_216) or [-0.4, 0.4] (Manipulation_320), ``K`` = 4 (216) or 5
+  (320) per finger half, at steps ``(k + 1) / K * T / 2``, linearly
+  interpolated from an implicit 0 at t = 0 and held after the last. The paper
+  says the curvatures are updated "five times"; Manipulation_216's 216
+  dimensions leave room for four (2 x 2 x 4 = 16 control coordinates), so it
+  has four, and Manipulation_320 the paper's five.
 
 Dimensions: 216 = 2 x (71 + 14 + 14 + 1) + 2 x 2 x 4; 320 = 2 x (106 + 21 + 21 + 2) + 2 x 2 x 5.
+
+Horizon: ``steps`` = 2400 positions (the paper's T = 2400), so 2399 steps of the
+engine from the rest state to ``theta_T``.
 
 Environments (``n_envs`` = 20, drawn once from ``env_seed``): semi-major axis
 ``2.0 x U(0.85, 1.15)``, semi-minor 1.2, start x ``U(-0.4, 0.4)`` resting on the
