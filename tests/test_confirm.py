@@ -94,15 +94,6 @@ def test_a_run_without_a_finite_loss_says_so(tmp_path):
     assert np.all(np.isnan(z["x"])) and float(z["loss"]) == np.inf
 
 
-def test_an_algorithm_instance_takes_the_task_population_unless_set():
-    task = tasks.make("locomotion_84", steps=20)
-    assert task.info.population == 250
-    res = cs.optimize(task, optim.GCPFO(), budget=500, seed=0)
-    assert res.algorithm.population == 250 and len(res.history) == 2
-    res = cs.optimize(task, optim.GCPFO(population=100), budget=500, seed=0)
-    assert res.algorithm.population == 100
-
-
 def test_resume_refuses_any_changed_setting(tmp_path):
     task = tasks.make("locomotion_84", steps=20)
     out = tmp_path / "r"

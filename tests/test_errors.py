@@ -30,8 +30,8 @@ def test_bad_design_files_name_the_file_and_what_was_expected(tmp_path, capsys):
 
 def test_a_corrupted_checkpoint_says_what_to_do(tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["optimize", "--task", "locomotion_84", "--algo", "cma-es", "--budget", "100", "--population", "50",
-            "--set", "steps=10", "--out", str(out), "--quiet", "--no-render"]
+    args = ["optimize", "--task", "locomotion_84", "--algo", "pfo", "--budget", "200", "--population", "100",
+            "--set", "steps=40", "--out", str(out), "--quiet", "--no-render"]  # test_optim's programs
     assert main(args) == 0
     capsys.readouterr()
     before = (out / "history.csv").read_bytes()
@@ -47,7 +47,7 @@ def test_plot_of_a_folder_that_is_no_analysis_says_so(tmp_path, capsys):
 
 
 def test_a_changed_setting_is_named_alone():
-    task = tasks.make("locomotion_84", steps=10)
-    a = cs.optimize(task, "pfo", budget=100, population=50, seed=0, sigma=0.2, confirm=False).config
-    b = cs.optimize(task, "pfo", budget=100, population=50, seed=0, sigma=0.3, confirm=False).config
+    task = tasks.make("locomotion_84", steps=40)
+    a = cs.optimize(task, "pfo", budget=100, population=100, seed=0, sigma=0.2, confirm=False).config
+    b = cs.optimize(task, "pfo", budget=100, population=100, seed=0, sigma=0.3, confirm=False).config
     assert record_differences(a, b) == ["hyperparameters.sigma: 0.2 -> 0.3"]

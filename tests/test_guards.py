@@ -93,34 +93,23 @@ def _dead_region_task():
                         info=tasks.TaskInfo(population=40))
 
 
-def test_frozen_region_iterations_are_counted_in_the_result_and_the_summary_line(tmp_path, capsys):
+def test_frozen_region_iterations_are_counted_in_the_result():
     res = cs.optimize(_dead_region_task(), "gc-pfo", budget=400, seed=0, particles=10, sigma=0.05)
     frozen, total = res.frozen_region_iterations
     assert total == 4 * 10 and 0 < frozen < total
     assert frozen == sum(r["frozen"] for r in res.regions)
 
 
-def test_the_cli_summary_line_counts_frozen_region_iterations(tmp_path, capsys):
-    from codescape.cli import main
-
-    out = tmp_path / "run"
-    assert main(["optimize", "--task", "locomotion_84", "--budget", "200", "--population", "100",
-                 "--set", "steps=20", "--set", "particles=50", "--out", str(out), "--quiet", "--no-render"]) == 0
-    text = capsys.readouterr().out
-    assert "region-iterations frozen" in text and "moves refused" in text
-
-
 def test_an_instance_keeps_its_population_and_its_iterations_must_agree():
-    task = tasks.make("locomotion_84", steps=20)
-    assert task.info.population == 250
-    res = cs.optimize(task, optim.GCPFO(population=500), budget=1000, seed=0)  # the old class default
+    task = _dead_region_task()  # population 40
+    res = cs.optimize(task, optim.GCPFO(population=500, particles=10), budget=1000, seed=0)  # the old class default
     assert res.algorithm.population == 500 and len(res.history) == 2
-    assert cs.optimize(task, optim.GCPFO(), budget=500, seed=0).algorithm.population == 250
-    with pytest.raises(ValueError, match=r"iterations=7 .* plans 2"):
-        cs.optimize(task, optim.GCPFO(iterations=7), budget=500, seed=0)
-    with pytest.raises(ValueError, match=r"iterations=7 .* plans 2"):
-        cs.optimize(task, "gc-pfo", budget=500, seed=0, iterations=7)
-    assert cs.optimize(task, optim.GCPFO(iterations=2), budget=500, seed=0).algorithm.iterations == 2
+    assert cs.optimize(task, optim.GCPFO(particles=10), budget=400, seed=0).algorithm.population == 40
+    with pytest.raises(ValueError, match=r"iterations=7 .* plans 10"):
+        cs.optimize(task, optim.GCPFO(particles=10, iterations=7), budget=400, seed=0)
+    with pytest.raises(ValueError, match=r"iterations=7 .* plans 10"):
+        cs.optimize(task, "gc-pfo", budget=400, seed=0, particles=10, iterations=7)
+    assert cs.optimize(task, optim.GCPFO(particles=10, iterations=10), budget=400, seed=0).algorithm.iterations == 10
     with pytest.raises(ValueError, match="population=100 and the algorithm's population=500"):
         cs.optimize(task, optim.GCPFO(population=500), budget=1000, seed=0, population=100)
     with pytest.raises(ValueError, match="population is not set"):

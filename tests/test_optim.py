@@ -240,7 +240,7 @@ def test_cli_errors_name_valid_choices(tmp_path, capsys):
     assert "stepz" in err and "sigma" in err and "steps" in err
 
 
-def test_cli_optimize_writes_outputs(tmp_path):
+def test_cli_optimize_writes_outputs(tmp_path, capsys):
     from codescape.cli import main
 
     out = tmp_path / "run"
@@ -251,5 +251,7 @@ def test_cli_optimize_writes_outputs(tmp_path):
     assert cfg["seed"] == 0 and cfg["hyperparameters"]["sigma"] == 0.3 and cfg["task_config"]["steps"] == 40
     assert "jax" in cfg["versions"] and "evosax" in cfg["versions"]
     assert len(cs.io.read_table(out / "history.csv")) == 3
+    printed = capsys.readouterr().out
+    assert "of 6 region-iterations frozen" in printed and "moves refused (not finite)" in printed
     assert main(args) == 2  # refuses to overwrite without --resume
     assert main(args + ["--resume"]) == 0

@@ -129,7 +129,7 @@ def write_report(root) -> Path:
                   f"all four tasks). "
                   + ("GC-PFO is not the best algorithm on every task here; the table says where. " if min(ms) < 0 else
                      "GC-PFO leads on every task run. ")
-                  + f"Caveats: the {sc.name} scale ({iters} of GC-PFO per run); {len(sc.seeds)} seeds; {n_edge} of "
+                  + f"Caveats: the {sc.name} scale ({iters} of GC-PFO per run); {len(sc.seeds)} seed{'s' if len(sc.seeds) != 1 else ''}; {n_edge} of "
                   f"{n_tuned} tuned baseline selections sit on an edge of their grid after its extension.")
         summary["selections_on_an_edge"] = {"edge": n_edge, "tuned": n_tuned}
         doc.table(head, rows)
@@ -137,7 +137,7 @@ def write_report(root) -> Path:
         summary["grid_extensions"] = ext
         doc.p(f"Grid extensions: a tuned baseline whose selected value was the smallest or largest of its grid was run "
               f"at the next value beyond it (the grid's spacing, every seed), until the selected value was inside or "
-              f"{sc.grid_extensions} values beyond the grid's end had been run. "
+              f"{sc.grid_extensions} value{'s' if sc.grid_extensions != 1 else ''} beyond the grid's end had been run. "
               + ("Every extension:" if ext else "None was needed."))
         if ext:
             doc.table(["task", "algorithm", "hyperparameter", "values added", "selected", "still on an edge"], ext)
@@ -329,7 +329,7 @@ def _extension_rows(sc, root, tasks, sel) -> list[list]:
             if ext:
                 edge = _grid_edge(sc, root, t, algo, best)
                 rows.append([t, NAMES[algo], key, ", ".join(f"{v:.3g}" for v in ext), f"{best['hparams'][key]:.3g}",
-                             f"yes: the limit of {sc.grid_extensions} values was reached" if edge else "no"])
+                             f"yes: the limit ({sc.grid_extensions} beyond the grid) was reached" if edge else "no"])
     return rows
 
 

@@ -43,7 +43,7 @@ def tsne(root, sc, sel, figs):
         m = A == algo
         a1.scatter(Y[m, 0], Y[m, 1], s=5, color=COLOURS.get(algo), label=NAMES.get(algo, algo), alpha=0.6)
     a1.legend(fontsize=8, markerscale=3)
-    a1.set_title(f"{t}: designs evaluated, by algorithm ({len(X)} points)")
+    a1.set_title(f"{t}: {len(X)} designs evaluated, by algorithm", fontsize=10)
     from .cells import _make_task
 
     worst = _make_task(t, json.dumps(dict(sc.tasks[t]), sort_keys=True)).worst_loss
@@ -57,7 +57,7 @@ def tsne(root, sc, sel, figs):
         a2.scatter(Y[bad, 0], Y[bad, 1], s=6, marker="x", color="0.6", linewidths=0.6,
                    label=f"diverged ({int(bad.sum())}, loss {worst:g})")
         a2.legend(fontsize=8, loc="best")
-    a2.set_title("by loss (lower is better; colours span the non-diverged losses)")
+    a2.set_title("by loss (lower is better; diverged apart)", fontsize=10)
     return save(fig, figs / "exploration_tsne.png")
 
 
@@ -114,7 +114,8 @@ def landscape(doc, root, sc, tasks, figs, summary):
           f"{sm.LOW_DIMENSIONAL:.0%} of the dimensions; pattern 2 if Spearman's rank correlation of ED with quality is "
           "above 0; pattern 3 if the balance |m_low - 0.5| - |m_high - 0.5| of the morphology share m in the lowest "
           f"and the highest of {bins} equal-width quality bins (the figures' bins) is above 0. 'Does not hold': the "
-          "whole interval on the other side; 'inconclusive': the interval straddles the threshold.")
+          "whole interval on the other side; 'inconclusive': the interval straddles the threshold, or there are "
+          f"fewer than {sm.MIN_REGIONS} regions to resample (no interval: 'nan').")
     doc.table(["task", "reading", "pattern 1", "pattern 2", "pattern 3"], verdict)
     summary["patterns"] = pats
     sets = {t: RegionSet.load(d) for t, d in dirs.items()}

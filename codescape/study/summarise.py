@@ -129,9 +129,13 @@ def spearman(a, b) -> float:
 
     a, b = np.asarray(a, float), np.asarray(b, float)
     ok = np.isfinite(a) & np.isfinite(b)
-    if ok.sum() < 3:
-        return math.nan
+    if ok.sum() < 3 or np.ptp(a[ok]) == 0 or np.ptp(b[ok]) == 0:
+        return math.nan  # undefined for a constant input
     return float(spearmanr(a[ok], b[ok]).statistic)
+
+
+#: the fewest regions a bootstrap interval is drawn from
+MIN_REGIONS = 10
 
 
 def block_bootstrap(n: int, stat, n_boot: int = 1000, level: float = 0.95, block: int | None = None,
@@ -141,9 +145,10 @@ def block_bootstrap(n: int, stat, n_boot: int = 1000, level: float = 0.95, block
     The regions come along one trajectory, so neighbours are correlated: each resample
     concatenates blocks of ``block`` consecutive indices (default ``round(n ** (1/3))``,
     at least 1) with uniformly drawn starts, cut to ``n``. Resamples whose statistic is
-    not finite are dropped; ``(nan, nan)`` if fewer than half remain.
+    not finite are dropped; ``(nan, nan)`` if fewer than half remain, or with fewer than
+    ``MIN_REGIONS`` regions (too few to resample: the verdict is then inconclusive).
     """
-    if n < 3:
+    if n < MIN_REGIONS:
         return math.nan, math.nan
     b = max(1, int(round(n ** (1 / 3)))) if block is None else max(1, int(block))
     rng = np.random.default_rng(seed)
