@@ -13,12 +13,12 @@ SCRIPT = textwrap.dedent("""
     import jax, jax.numpy as jnp, numpy as np
     import codescape as cs
     from codescape import devices
-    from codescape.optim import pfo
+    from codescape.optim import covariance
     assert len(jax.devices()) == 2 and not devices.batched_lapack_ok()
     # the root cause: ten SVDs in a program that runs on both host devices
     # (one batched LAPACK call here never returned; one call per matrix does)
     ev = devices.BatchedFn(lambda X: jax.grad(lambda X: jnp.sum(jnp.sin(X) ** 2))(X))
-    prog = jax.jit(lambda X: jax.vmap(pfo._thin_svd)(ev.traced(X).reshape(10, 25, 84)))
+    prog = jax.jit(lambda X: jax.vmap(covariance._thin_svd)(ev.traced(X).reshape(10, 25, 84)))
     jax.block_until_ready(prog(jnp.ones((250, 84))))
     t = cs.tasks.make("locomotion_84", steps=30)
     # GC-PFO's five regions (250 / 50 particles) in the compiled loop (the default)

@@ -68,6 +68,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .base import Algorithm, register
+from .covariance import bias, gradient_eigenpairs, pow2_scale
 
 __all__ = [
     "GCPFO",
@@ -141,61 +142,6 @@ def resampling_probabilities(losses, tau, scaling="raw"):
     any_finite = finite.any(-1, keepdims=True)
     logits = jnp.where(any_finite, logits, 0.0)
     return jax.nn.softmax(logits, axis=-1)
-
-
-@jax.custom_batching.custom_vmap
-def _thin_svd(G):
-    """``(s, vt)`` of the thin SVD of one matrix, one LAPACK call per matrix.
-
-    Under ``vmap`` the matrices are decomposed one after another
-    (``lax.map``), never as one batched call: XLA:CPU's batched LAPACK kernel
-    spreads its matrices over the intra-op thread pool and waits for them, and
-    in a program that runs on several host devices every pool thread is already
-    busy running a device, so that wait never ends (the deadlock of the
-    compiled run loop on two host devices, ``docs/performance.md``). The
-    numbers are the same: the batched kernel runs the same routine per matrix.
-    """
-    _, s, vt = jnp.linalg.svd(G, full_matrices=False)
-    return s, vt
-
-
-@_thin_svd.def_vmap
-def _thin_svd_vmap(axis_size, in_batched, G):
-    return jax.lax.map(_thin_svd, G), (True, True)
-
-
-def _pow2_scale(m):
-    """The power of two at ``m`` (``m / scale`` in [1, 2)); 1 where ``m`` is zero or not finite."""
-    _, e = jnp.frexp(m)
-    return jnp.where((m > 0) & jnp.isfinite(m), jnp.ldexp(jnp.ones_like(m), e - 1), jnp.ones_like(m))
-
-
-def gradient_eigenpairs(G):
-    """Eigenpairs of ``C = G^T G / P`` (Eqs. (3) and (4)) from the thin SVD of ``G`` (``(P, n)``).
-
-    Returns:
-      ``(lam, V)``: ``lam`` of shape ``(k,)`` descending, ``V`` of shape
-      ``(n, k)`` (columns), ``k = min(P, n)``; the other ``n - k`` eigenvalues
-      of C are zero.
-    """
-    P = G.shape[0]
-    # Eq. (3): C = 1/P sum_j g_j g_j^T = (G / sqrt(P))^T (G / sqrt(P));
-    # Eq. (4): C = V Lambda V^T with V = vt^T and Lambda = s^2 (descending)
-    s, vt = _thin_svd(G / jnp.sqrt(P))
-    return s**2, vt.T
-
-
-def bias(lam, V, n: int, eps):
-    """``beta = V Lambda~``, ``Lambda~ = Lambda / (tr(Lambda)/n + eps)`` (Eq. (5)).
-
-    Args:
-      lam: ``(k,)`` eigenvalues (the zero ones may be omitted: they add nothing
-        to the trace).
-      V: ``(n, k)`` eigenvectors.
-      n: the ambient dimension (the trace is averaged over all n eigenvalues).
-    """
-    lam_t = lam / (jnp.sum(lam) / n + eps)  # Eq. (5): Lambda~ = Lambda / (tr(Lambda) / n + eps)
-    return V * lam_t[None, :]  # Eq. (5): beta = V Lambda~
 
 
 @register
@@ -329,7 +275,7 @@ class GCPFO(Algorithm):
             # each region divided by the power of two at its largest entry before the norm and the SVD,
             # so that neither overflows; exact (the same numbers) wherever nothing overflowed, with eps
             # scaled alike under the raw reading
-            scale = _pow2_scale(jnp.max(jnp.abs(G), axis=(1, 2)))  # (R,)
+            scale = pow2_scale(jnp.max(jnp.abs(G), axis=(1, 2)))  # (R,)
             G = G / scale[:, None, None]
             norm = jnp.linalg.norm(G, axis=2, keepdims=True)
             G = jnp.where(hp["grad_unit"], G / jnp.where(norm > 0, norm, 1.0), G)
