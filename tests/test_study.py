@@ -174,6 +174,54 @@ def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
         run_study("laptop", tmp_path / "b", only=only, progress=False)
 
 
+def test_a_results_store_fills_as_cells_finish_and_a_rerun_from_it_computes_nothing(tmp_path, monkeypatch):
+    import subprocess
+
+    for k in ("GIT_AUTHOR_NAME", "GIT_COMMITTER_NAME"):
+        monkeypatch.setenv(k, "codescape test")
+    for k in ("GIT_AUTHOR_EMAIL", "GIT_COMMITTER_EMAIL"):
+        monkeypatch.setenv(k, "test@localhost")
+    repo = tmp_path / "repo"
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    store = repo / "results"
+    only = ["locomotion_84", "benchmark", "designs"]
+    a = run_study(TINY, tmp_path / "a", only=only, progress=False, results=store, commit=True)
+    assert not a["failed"]
+    assert len(list((store / "cells").rglob("cell.json"))) == len(a["cells"])
+    assert not list(store.rglob("checkpoint.*")) and (store / "report.md").exists()
+    log = subprocess.run(["git", "log", "--oneline"], cwd=repo, capture_output=True, text=True).stdout.splitlines()
+    assert len(log) == len(a["cells"]) + 1  # one commit per finished cell, one for the report
+    assert subprocess.run(["git", "status", "--porcelain"], cwd=repo, capture_output=True, text=True).stdout == ""
+    b = run_study(TINY, tmp_path / "b", only=only, progress=False, results=store)  # another machine, the store alone
+    assert sorted(b["cells"]) == sorted(a["cells"])
+    for k, rec in a["cells"].items():  # taken from the store, not recomputed
+        assert (tmp_path / "b" / "cells" / k / "cell.json").read_bytes() == (store / "cells" / k / "cell.json").read_bytes()
+        assert _numbers(b["cells"][k]["result"]) == _numbers(rec["result"])
+    assert (tmp_path / "b" / "report.md").read_text() == (tmp_path / "a" / "report.md").read_text()
+
+
+def test_paper_locomotion_scale_is_the_papers_protocol_on_the_locomotion_tasks():
+    sc = scale("paper-locomotion")
+    parts, tasks = pl.parse_only([], sc)
+    assert tasks == ("locomotion_84", "locomotion_155") and sc.budget == {t: 50_000 for t in tasks}
+    assert pl.grid(sc, "locomotion_84") == pl.grid(scale("paper"), "locomotion_84")
+    assert pl.grid(sc, "locomotion_155") == pl.grid(scale("paper"), "locomotion_155")
+    cells = pl.stage1(sc, parts, tasks)
+    readings = [c for c in pl.readings_cells(sc, "locomotion_84")]
+    assert {c.seed for c in readings} == {0, 1, 2} and {c.seed for c in pl.benchmark_cells(sc, "locomotion_84")} == {
+        0, 1, 2, 3, 4}
+    land = [c for c in cells if c.kind == "landscape"]
+    assert [(c.task, c.extra["regions"], c.extra["samples"]) for c in land] == [
+        ("locomotion_84", 1000, 100), ("locomotion_155", 1000, 200)]
+    assert [c.algo for c in cells if c.kind == "optimize"][:2] == ["gc-pfo", "gc-pfo"]  # Locomotion_84's benchmark first
+    assert cells[2].task == "locomotion_84" and sc.efficiency_tasks == ("locomotion_155",)
+    sel = pl.Selection([{"task": t, "algo": a, "hparams": hp, "population": p, "seed": 0, "best_loss": -1.0}
+                        for t in tasks for a, hp, p in pl.grid(sc, t)])
+    eff = pl.efficiency_cells(sc, tasks, sel)
+    assert {c.task for c in eff} == {"locomotion_155"} and {c.seed for c in eff} == {0, 1, 2}
+    assert {c.budget for c in eff} == {500_000}
+
+
 def test_a_failing_cell_is_recorded_and_the_rest_finish(tmp_path):
     bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # 5 does not divide GC-PFO's population (16)
     r = run_study(bad, tmp_path, only=["locomotion_84", "benchmark"], progress=False, report=False)

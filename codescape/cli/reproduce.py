@@ -8,7 +8,7 @@ def add_parser(p):
 
     p.add_argument("--scale", default="smoke", choices=list(SCALES),
                    help="smoke: every part in minutes; laptop: the whole study reduced (about an hour on 2 cores); "
-                        "paper: the paper's sizes")
+                        "paper: the paper's sizes; paper-locomotion: the paper's sizes on the two locomotion tasks")
     p.add_argument("--out", default=None, help="study directory (default runs/study-<scale>); rerun to resume")
     p.add_argument("--only", action="append", default=[], metavar="PART_OR_TASK",
                    help=f"restrict to parts ({', '.join(PARTS)}) and/or tasks ({', '.join(TASKS)}); repeatable or "
@@ -29,6 +29,10 @@ def add_parser(p):
     p.add_argument("--pack", type=int, default=0, metavar="N",
                    help="run up to N runs that differ only in seed and one numeric hyperparameter as one "
                         "optimize_many program (fills a GPU; 0: every run alone)")
+    p.add_argument("--results", default=None, metavar="DIR",
+                   help="a results store (e.g. docs/results/paper-locomotion): its finished cells are taken as done, "
+                        "and every cell that finishes, and the report, are written to it in a compact form")
+    p.add_argument("--commit", action="store_true", help="with --results: git-commit the store after each cell")
     p.add_argument("--no-report", action="store_true", help="run the cells only")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(fn=run)
@@ -51,8 +55,10 @@ def run(args) -> int:
             res["memory"] = int(args.memory * 2**30)
         executor = RayExecutor(address=args.address, storage=args.storage, retries=args.retries, resources=res,
                                gpu_memory_fraction=args.gpu_memory_fraction)
+    if args.commit and not args.results:
+        raise ValueError("--commit needs --results DIR (the store to commit)")
     r = run_study(args.scale, out, only=args.only, executor=executor, progress=not args.quiet,
-                  report=not args.no_report, pack=args.pack)
+                  report=not args.no_report, pack=args.pack, results=args.results, commit=args.commit)
     n_failed = len(r["failed"])
     print(f"study '{args.scale}': {len(r['cells'])} cells finished, {n_failed} failed; wrote {out}/cells/"
           + (f", {r['report']} and {out}/report.md" if r["report"] else ""))

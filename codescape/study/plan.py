@@ -160,10 +160,14 @@ def reading_hparams(algo: str, reading: tuple) -> dict:
 LITERAL = {"cov_from": "resampled", "loss_scaling": "raw", "grad_norm": "raw"}
 
 
+def _readings_seeds(scale: Scale) -> tuple:
+    return tuple(scale.readings_seeds) if scale.readings_seeds is not None else tuple(scale.seeds)
+
+
 def readings_cells(scale: Scale, task: str) -> list[Cell]:
-    """GC-PFO, PFO and both ablations under every reading (``scales.READINGS``);
-    settings at their literal defaults are left out of the hyperparameters, so the
-    literal reading's cells are the benchmark's."""
+    """GC-PFO, PFO and both ablations under every reading (``scales.READINGS``), on the
+    readings' seeds; settings at their literal defaults are left out of the
+    hyperparameters, so the literal reading's cells are the benchmark's."""
     base = {"particles": scale.particles, "sigma": scale.sigma}
     keep = scale.exploration_keep if task == scale.exploration_task else 0
     out = []
@@ -171,7 +175,8 @@ def readings_cells(scale: Scale, task: str) -> list[Cell]:
         for algo in ABLATIONS:
             hp = {**base, **{k: v for k, v in reading_hparams(algo, reading).items() if LITERAL[k] != v}}
             k = keep if algo in ("gc-pfo", "pfo") and hp == base else 0
-            out += [_run(scale, task, algo, hp, s, population=_pop(scale, task), keep=k) for s in scale.seeds]
+            out += [_run(scale, task, algo, hp, s, population=_pop(scale, task), keep=k)
+                    for s in _readings_seeds(scale)]
     return _unique(out)
 
 
@@ -227,9 +232,12 @@ class Selection:
 
 
 def efficiency_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
-    """Each baseline at its best hyperparameters with the restart rule, up to ``M x B``."""
+    """Each baseline at its best hyperparameters with the restart rule, up to ``M x B``
+    (on ``scale.efficiency_tasks`` only, when set)."""
     out = []
     for t in tasks:
+        if scale.efficiency_tasks is not None and t not in scale.efficiency_tasks:
+            continue
         for algo in BASELINES:
             best = sel.get(t, algo)
             if best is None:
@@ -249,7 +257,7 @@ def bounds_cells(scale: Scale, task: str, sel: Selection) -> list[Cell]:
             continue
         for bounds in ("clip", "evaluate-clipped"):
             hp = {**best["hparams"], "bounds": bounds} if bounds != "clip" else dict(best["hparams"])
-            out += [_run(scale, task, algo, hp, s, population=best["population"]) for s in scale.seeds]
+            out += [_run(scale, task, algo, hp, s, population=best["population"]) for s in _readings_seeds(scale)]
     return out
 
 

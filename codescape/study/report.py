@@ -156,9 +156,10 @@ def write_report(root) -> Path:
               "needed until its confirmed best-so-far reached GC-PFO's mean final confirmed loss, over B (an upper "
               "bound at the 40 log-spaced confirmation points); '> M' if it never did.")
         rows, eff = [], {}
-        fig, axes = panels(len(tasks))
+        eff_tasks = [t for t in tasks if sc.efficiency_tasks is None or t in sc.efficiency_tasks]
+        fig, axes = panels(max(1, len(eff_tasks)))
         sel_obj = pl.Selection(rows_all)
-        for ax, t in zip(axes, tasks):
+        for ax, t in zip(axes, eff_tasks):
             gc = bench.get(t, {}).get("selection", {}).get("gc-pfo")
             if gc is None:
                 continue

@@ -86,7 +86,7 @@ class InProcess:
 
 
 def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Progress, failed: dict,
-               budget: list | None, pack: int = 0) -> dict:
+               budget: list | None, pack: int = 0, on_done=None) -> dict:
     records = {}
     todo = []
     for c in cells:
@@ -116,9 +116,13 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
     for c, rec, fail in executor.run(root, todo, on_start=on_start):
         if rec is not None:
             records[c.id] = rec
+            finished = [c.id]
             if c.kind == "pack":  # its members are finished cells of their own
                 records.pop(c.id)
                 records.update({m.id: load(root, m) for m in packing.members(c)})
+                finished = [m.id for m in packing.members(c)]
+            if on_done is not None:
+                on_done(finished)
             progress.done(c, time.perf_counter() - t_start[0])
             failed.pop(c.id, None)
         else:
@@ -144,7 +148,8 @@ def benchmark_rows(records: list[dict]) -> list[dict]:
 
 
 def run_study(scale="smoke", out="study", only=None, executor=None, progress: bool = True,
-              stop_after: int | None = None, report: bool = True, pack: int = 0) -> dict:
+              stop_after: int | None = None, report: bool = True, pack: int = 0, results=None,
+              commit: bool = False) -> dict:
     """Run the study at ``scale`` into ``out`` and write its report.
 
     Args:
@@ -161,6 +166,10 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
         hyperparameter as one ``optimize_many`` program (:mod:`.packing`);
         0 (default) runs every cell alone. Packed runs equal lone runs up to
         float32 batch effects, so a study packs the same way on every executor.
+      results: a results store (:mod:`.store`, e.g. ``docs/results/<scale>``): its cells
+        are imported first and count as finished; every cell that finishes, and the
+        report, are exported to it in their compact form.
+      commit: with ``results``, commit the store to git after each export.
 
     Returns:
       ``{"dir", "cells", "failed", "report"}``.
@@ -184,28 +193,46 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
     failed = cio.load_json(root / "failed.json") if (root / "failed.json").exists() else {}
     prog = Progress(progress)
     budget = [int(stop_after)] if stop_after is not None else None
+    on_done = None
+    if results is not None:
+        from . import store
+
+        results = Path(results)
+        n = store.import_cells(results, root)
+        if progress and n:
+            sys.stderr.write(f"[study] {n} finished cells taken from the results store {results}\n")
+
+        def on_done(ids):
+            for i in ids:
+                store.export_cell(root, results, i, sc.seeds[0])
+            if commit:
+                store.commit(results, f"Study {sc.name}: {', '.join(ids)}")
 
     s1 = pl.stage1(sc, parts, tasks)
-    r1 = _run_stage(root, "1/3", s1, executor, prog, failed, budget, pack)
+    r1 = _run_stage(root, "1/3", s1, executor, prog, failed, budget, pack, on_done)
     bench_tasks = _benchmark_tasks(sc, parts, tasks)
     while True:  # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
         wave = [c for t in bench_tasks for c in pl.benchmark(sc, t, root) if not is_done(root, c)
                 and c.id not in failed]
         if not wave:
             break
-        r1.update(_run_stage(root, "1/3 (grid extension)", wave, executor, prog, failed, budget, pack))
+        r1.update(_run_stage(root, "1/3 (grid extension)", wave, executor, prog, failed, budget, pack, on_done))
     bench_ids = {c.id for t in tasks for c in pl.benchmark(sc, t, root)}
     sel = pl.Selection([row for row in benchmark_rows(list(r1.values())) if row["id"] in bench_ids])
     s2 = pl.stage2(sc, parts, tasks, sel)
-    r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget, pack)
+    r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget, pack, on_done)
     s3 = pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
-    r3 = _run_stage(root, "3/3", s3, executor, prog, failed, budget, pack)
+    r3 = _run_stage(root, "3/3", s3, executor, prog, failed, budget, pack, on_done)
     cio.save_json(root / "failed.json", failed)
     path = None
     if report:
         from .report import write_report
 
         path = write_report(root)
+    if results is not None:
+        store.export_report(root, results)
+        if commit:
+            store.commit(results, f"Study {sc.name}: the report")
     return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed, "report": path}
 
 

@@ -47,6 +47,8 @@ class Scale:
         the grid's spacing (:func:`~codescape.study.plan.extensions`).
       efficiency_factor: ``M``: baselines run up to ``M x B`` evaluations.
       efficiency_seeds: seeds of the sample-efficiency runs.
+      efficiency_tasks: the tasks sample efficiency is measured on (None: every
+        task of the study; the paper measures it on Locomotion_155).
       exploration_task, exploration_keep: t-SNE task; designs kept per iteration
         of each run (a deterministic subsample).
       ablation_task, ablation_budget: the ablation's task and ``B`` (None: its
@@ -54,6 +56,7 @@ class Scale:
       landscape_regions: regions per task (paper: 1,000).
       landscape_samples: task -> samples per region (None: the task's, paper's).
       readings_tasks: tasks of the readings part.
+      readings_seeds: seeds of the readings part (None: ``seeds``).
       init_designs: designs drawn from the common initial distribution to
         estimate ``L_init`` (their mean float64 loss).
       render_frames: frames of each best design's GIF.
@@ -73,6 +76,7 @@ class Scale:
     grid_extensions: int = 3
     efficiency_factor: int = 1000
     efficiency_seeds: tuple = (0, 1, 2, 3, 4)
+    efficiency_tasks: tuple | None = None
     exploration_task: str = "locomotion_155"
     exploration_keep: int = 8
     ablation_task: str = "locomotion_155"
@@ -80,6 +84,7 @@ class Scale:
     landscape_regions: int = 1000
     landscape_samples: dict = field(default_factory=dict)
     readings_tasks: tuple = ("locomotion_84",)
+    readings_seeds: tuple | None = None
     init_designs: int = 32
     render_frames: int = 120
     slice_grid: int = 25
@@ -153,7 +158,25 @@ SMOKE = Scale(
     slice_grid=4,  # 16 points: the same batch shape as the populations
 )
 
-SCALES = {s.name: s for s in (SMOKE, LAPTOP, PAPER)}
+#: the paper's protocol at the paper's sizes on the two locomotion tasks (the study that runs on
+#: one 2-core machine in about 14 hours, docs/study.md): B = 50,000 (the paper's exploration and
+#: ablation budget; its benchmark budget is not stated), 5 seeds; the readings on 3 seeds;
+#: sample efficiency on Locomotion_155 only (where the paper measures it), M = 10 and 3 seeds
+#: (the paper's M = 1,000 is out of reach on a CPU)
+PAPER_LOCOMOTION = dataclasses.replace(
+    PAPER,
+    name="paper-locomotion",
+    tasks={"locomotion_84": {}, "locomotion_155": {}},
+    budget={"locomotion_84": 50_000, "locomotion_155": 50_000},
+    evo_populations={"locomotion_84": (50, 250), "locomotion_155": (50, 500)},
+    efficiency_factor=10,
+    efficiency_seeds=(0, 1, 2),
+    efficiency_tasks=("locomotion_155",),
+    readings_seeds=(0, 1, 2),
+    exploration_keep=4,  # 400 designs per run for the t-SNE (the paper does not say); keeps its store small
+)
+
+SCALES = {s.name: s for s in (SMOKE, LAPTOP, PAPER, PAPER_LOCOMOTION)}
 
 
 def scale(name_or_scale) -> Scale:

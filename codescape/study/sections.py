@@ -178,7 +178,9 @@ def readings(doc, root, sc, tasks, figs, summary, sel, init):
                          f"{diff:+.4g}" if diff is not None else "—"])
             out.setdefault(t, {})[pl.reading_label(reading)] = {"gc-pfo": vals[0], "pfo": pfo}
         iters = sc.budget[t] // population(sc, t)
-        doc.p(f"{t}: mean confirmed best loss over {len(sc.seeds)} seeds (B = {sc.budget[t]}, {iters} iterations); PFO "
+        seeds = pl._readings_seeds(sc)
+        doc.p(f"{t}: mean confirmed best loss over {len(seeds)} seeds {list(seeds)} (B = {sc.budget[t]}, {iters} "
+              "iterations); PFO "
               "under the same loss scaling (it has no C). The first row is the literal reading (the benchmark's)."
               + (" w/o P3 restricts steps only from iteration 20 on (the paper's rule), so here it equals GC-PFO."
                  if iters <= 20 else ""))

@@ -1,0 +1,100 @@
+"""A results store: a study's finished cells in a compact form, kept in a folder that git
+can hold (``docs/results/<scale>/``), so that a long study spans sessions and machines.
+
+A study run with ``results=DIR`` first *imports* every cell the store holds into its
+study directory (so those cells count as finished and are not recomputed), then
+*exports* each cell as it finishes, and the report at the end; with ``commit=True``
+each export is also a git commit of the store. The compact form of a cell is what the
+report is built from, without checkpoints (:func:`compact_files`):
+
+* every cell: ``cell.json``, the run's ``config.json`` and ``best.npz``;
+* GC-PFO-family and PFO runs: ``history.csv`` (the report's diagnostics figure);
+* runs of the study's first seed: ``explored.npz`` (the t-SNE uses that seed);
+* landscape cells: the regions (``regions/``, ``regions.csv``, ``means.npz``);
+* renderings: the GIF and the still.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+from .. import io as cio
+
+__all__ = ["compact_files", "import_cells", "export_cell", "export_report", "commit"]
+
+_GC_FAMILY = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
+
+
+def compact_files(cell_dir: Path, spec: dict, first_seed: int) -> list[Path]:
+    """The files of a finished cell that the store keeps (module docstring)."""
+    keep = []
+    for f in sorted(p for p in cell_dir.rglob("*") if p.is_file()):
+        rel = f.relative_to(cell_dir)
+        name = rel.parts[0]
+        if name in ("cell.json", "config.json", "best.npz", "best.gif", "best.png"):
+            keep.append(f)
+        elif spec["kind"] == "landscape" and name in ("regions", "regions.csv", "means.npz"):
+            keep.append(f)
+        elif name == "history.csv" and spec.get("algo") in _GC_FAMILY:
+            keep.append(f)
+        elif name == "explored.npz" and int(spec.get("seed", 0)) == int(first_seed):
+            keep.append(f)
+    return keep
+
+
+def import_cells(store: Path, root: Path) -> int:
+    """Copy every cell the store holds into the study directory ``root`` where ``root``
+    does not hold it finished yet; returns how many were copied. ``cell.json`` goes last,
+    so an interrupted import leaves an unfinished cell, which reruns."""
+    n = 0
+    for mark in sorted((Path(store) / "cells").rglob("cell.json")):
+        src = mark.parent
+        dst = Path(root) / src.relative_to(store)
+        if (dst / "cell.json").exists():
+            continue
+        for f in sorted(p for p in src.rglob("*") if p.is_file() and p.name != "cell.json"):
+            cio.atomic_write(dst / f.relative_to(src), f.read_bytes())
+        cio.atomic_write(dst / "cell.json", mark.read_bytes())
+        n += 1
+    return n
+
+
+def export_cell(root: Path, store: Path, cell_id: str, first_seed: int) -> Path:
+    """Write the compact form of the finished cell ``cell_id`` into the store (``cell.json`` last)."""
+    src = Path(root) / "cells" / cell_id
+    dst = Path(store) / "cells" / cell_id
+    spec = cio.load_json(src / "cell.json")["spec"]
+    files = compact_files(src, spec, first_seed)
+    for f in files:
+        if f.name != "cell.json" or f.parent != src:
+            cio.atomic_write(dst / f.relative_to(src), f.read_bytes())
+    cio.atomic_write(dst / "cell.json", (src / "cell.json").read_bytes())
+    return dst
+
+
+def export_report(root: Path, store: Path) -> None:
+    """The report (``report.md``, ``report.html``, ``summary.json``, ``study.json``,
+    ``failed.json`` and ``figures/``) into the store."""
+    for name in ("report.md", "report.html", "summary.json", "study.json", "failed.json"):
+        if (Path(root) / name).exists():
+            cio.atomic_write(Path(store) / name, (Path(root) / name).read_bytes())
+    figs = Path(root) / "figures"
+    if figs.exists():
+        shutil.copytree(figs, Path(store) / "figures", dirs_exist_ok=True)
+
+
+def commit(store: Path, message: str) -> bool:
+    """``git add`` the store and commit it alone (other staged changes are left as they
+    are); False when there was nothing to commit or the store is not in a git checkout."""
+    store = Path(store).resolve()
+    try:
+        top = subprocess.run(["git", "rev-parse", "--show-toplevel"], cwd=store, capture_output=True, text=True,
+                             timeout=30, check=True).stdout.strip()
+        subprocess.run(["git", "add", "--", str(store)], cwd=top, capture_output=True, timeout=120, check=True)
+        r = subprocess.run(["git", "commit", "-q", "-m", message, "--", str(store)], cwd=top, capture_output=True,
+                           text=True, timeout=120)
+        return r.returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
