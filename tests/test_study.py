@@ -200,6 +200,21 @@ def test_a_results_store_fills_as_cells_finish_and_a_rerun_from_it_computes_noth
     assert (tmp_path / "b" / "report.md").read_text() == (tmp_path / "a" / "report.md").read_text()
 
 
+def test_the_eta_rates_each_kind_of_cell_by_its_own_finished_cells():
+    from codescape.study.cells import Cell
+    from codescape.study.runner import Progress
+
+    run = Cell("optimize", "locomotion_84", {"steps": 100}, "gc-pfo", {}, 0, 1000, 16)
+    init = Cell("init", "locomotion_84", {"steps": 100}, extra={"designs": 4})
+    other = Cell("optimize", "locomotion_155", {"steps": 100}, "gc-pfo", {}, 0, 1000, 16)
+    p = Progress(False)
+    p.done(init, 30.0)  # mostly compiling: far more seconds per cost unit than a run
+    assert p.eta([run]) is None  # no run has finished yet
+    p.done(run, 10.0)
+    assert p.eta([run, run]) == pytest.approx(20.0) and p.eta([init]) == pytest.approx(30.0)
+    assert p.eta([other]) == pytest.approx(10.0)  # another task: the runs' rate
+
+
 def test_paper_locomotion_scale_is_the_papers_protocol_on_the_locomotion_tasks():
     sc = scale("paper-locomotion")
     parts, tasks = pl.parse_only([], sc)

@@ -30,30 +30,39 @@ __all__ = ["run_study", "InProcess", "Progress"]
 class Progress:
     """``cells done / running / left`` and an ETA on stderr.
 
-    The ETA divides each task's remaining cost (:meth:`Cell.cost`) by the rate
-    measured on that task's finished cells (seconds per cost unit differ by
-    an order of magnitude between the locomotion and the manipulation physics),
-    falling back to the rate over all tasks for a task with none finished yet.
+    The ETA divides each cell's remaining cost (:meth:`Cell.cost`) by the rate
+    measured on the finished cells of its task and kind (seconds per cost unit
+    differ by an order of magnitude between the locomotion and the manipulation
+    physics, and between a run and an ``L_init`` estimate, which is mostly
+    compiling), falling back to its task's rate over the optimisation runs, then
+    to the rate over all runs; until a run has finished there is no ETA.
     """
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
         self.t0 = time.perf_counter()
-        self.cost = {}  # task -> (cost done, seconds)
+        self.cost = {}  # (task, kind) -> (cost done, seconds)
 
     def done(self, cell: Cell, seconds: float):
-        c, s = self.cost.get(cell.task, (0.0, 0.0))
-        self.cost[cell.task] = (c + cell.cost(), s + seconds)
+        key = (cell.task, "optimize" if cell.kind == "pack" else cell.kind)
+        c, s = self.cost.get(key, (0.0, 0.0))
+        self.cost[key] = (c + cell.cost(), s + seconds)
+
+    def _rate(self, keys) -> float | None:
+        c = sum(self.cost[k][0] for k in keys)
+        return sum(self.cost[k][1] for k in keys) / c if c > 0 else None
 
     def eta(self, todo: list[Cell]) -> float | None:
-        tot_c = sum(c for c, _ in self.cost.values())
-        tot_s = sum(s for _, s in self.cost.values())
-        if tot_c <= 0:
+        runs = [k for k in self.cost if k[1] == "optimize"]
+        overall = self._rate(runs)
+        if overall is None:
             return None
         out = 0.0
         for cell in todo:
-            c, s = self.cost.get(cell.task, (0.0, 0.0))
-            out += cell.cost() * (s / c if c > 0 else tot_s / tot_c)
+            kind = "optimize" if cell.kind == "pack" else cell.kind
+            rate = (self._rate([k for k in self.cost if k == (cell.task, kind)])
+                    or self._rate([k for k in runs if k[0] == cell.task]) or overall)
+            out += cell.cost() * rate
         return out
 
     def show(self, stage: str, done: int, running: list[str], todo: list[Cell]):
