@@ -13,7 +13,7 @@ __all__ = ["BatchedFn", "batch_mesh", "batched_lapack_ok", "blas_threads", "enab
            "with_blas_threads"]
 
 
-def enable_compilation_cache(path=None, min_compile_seconds: float = 1.0) -> str | None:
+def enable_compilation_cache(path=None, min_compile_seconds: float | None = None) -> str | None:
     """Keep compiled XLA programs on disk (JAX's persistent compilation cache).
 
     A manipulation task's value-and-gradient takes 30 s or more to compile on a
@@ -21,7 +21,11 @@ def enable_compilation_cache(path=None, min_compile_seconds: float = 1.0) -> str
     a fraction of that. The cache key covers the program, the devices and the
     compiler options, so a hit is the same executable. ``path`` defaults to
     ``$CODESCAPE_JAX_CACHE`` or ``~/.cache/codescape/jax``;
-    ``CODESCAPE_JAX_CACHE=off`` disables it. Returns the directory (or None).
+    ``CODESCAPE_JAX_CACHE=off`` disables it. Only programs that took at least
+    ``min_compile_seconds`` to compile are kept (default
+    ``$CODESCAPE_JAX_CACHE_MIN_SECONDS`` or 1.0; 0 keeps every program, which pays
+    where many processes compile the same small programs, as the test suite's
+    workers do). Returns the directory (or None).
     """
     import os
     from pathlib import Path
@@ -30,6 +34,8 @@ def enable_compilation_cache(path=None, min_compile_seconds: float = 1.0) -> str
     if str(path).lower() in ("off", "none", "0", ""):
         return None
     jax.config.update("jax_compilation_cache_dir", str(path))
+    if min_compile_seconds is None:
+        min_compile_seconds = float(os.environ.get("CODESCAPE_JAX_CACHE_MIN_SECONDS", 1.0))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_seconds))
     return str(path)
 

@@ -14,7 +14,8 @@ from codescape.devices import enable_compilation_cache
 # several tests compile (same task configuration, same shapes) compiles once.
 _RUN = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"serial-{os.getpid()}"
 os.environ["CODESCAPE_JAX_CACHE"] = os.path.join(tempfile.gettempdir(), f"codescape-test-jax-cache-{_RUN}")
-enable_compilation_cache()  # the codescape command, run in-process by tests, finds the same directory
+os.environ["CODESCAPE_JAX_CACHE_MIN_SECONDS"] = "0"  # every program, however small (8% of the run)
+enable_compilation_cache()  # the codescape command, run in-process by tests, finds the same settings
 
 #: tolerances per dtype: (rtol, atol)
 TOL = {

@@ -66,10 +66,11 @@ def test_slice_2d_equals_direct_evaluation(rng):
     u, v = np.eye(task.dim)[3], np.eye(task.dim)[80]
     a, b, vals = analysis.slice_2d(task, c, u, v, n=5, span=0.5)
     assert vals.shape == (5, 5)
+    loss = jax.jit(task.loss)  # one design at a time
     for i in (0, 2, 4):
         for j in (1, 3):
             x = jnp.asarray(c + a[i] * u + b[j] * v, jnp.float32)
-            assert vals[i, j] == pytest.approx(float(task.loss(x)), abs=1e-6)
+            assert vals[i, j] == pytest.approx(float(loss(x)), abs=1e-6)
 
 
 SMALL = dict(n_regions=4, n_samples=24, population=100)

@@ -58,7 +58,8 @@ def test_confirm_is_independent_of_batch_shape_and_float64():
     np.testing.assert_array_equal(a, b)
     assert a.dtype == np.float64
     with jax.enable_x64(True):
-        ref = np.array([float(task.loss(jnp.asarray(x, jnp.float64))) for x in X])
+        loss = jax.jit(task.loss)  # one design at a time
+        ref = np.array([float(loss(jnp.asarray(x, jnp.float64))) for x in X])
     np.testing.assert_allclose(a, ref, rtol=1e-12)
 
 

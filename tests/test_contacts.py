@@ -153,7 +153,7 @@ def _final_x(t, x, v):
     return float(jnp.linalg.norm(jax.jvp(run, (x,), (v,))[1]))
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", [pytest.param(NAMES[0], marks=pytest.mark.slow), *NAMES[1:]])
 def test_fully_curled_design_does_not_amplify(name, rng):
     """The review's case: all curvatures at +max, the fingers pressed together."""
     t = tasks.make(name, n_envs=1, steps=600)
@@ -208,6 +208,7 @@ def test_finger_contact_choice_is_checked():
         tasks.make("manipulation_216", finger_contact="points")
 
 
+@pytest.mark.slow
 def test_finger_contact_is_the_same_on_the_whole_batch_and_on_the_near_samples(x64):
     """The pass runs on the whole batch as one chunk (``contact_compact=0``) or on the near
     samples gathered into chunks, empty chunks skipped; per sample the result is the same."""
@@ -230,6 +231,7 @@ def test_finger_contact_is_the_same_on_the_whole_batch_and_on_the_near_samples(x
         np.testing.assert_allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=0, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_skipping_inactive_projections_changes_no_number(x64, rng):
     """``skip_inactive`` skips the object contacts and the buckling passes in steps where
     none of their constraints acts on the batch: the same losses and gradients, and the

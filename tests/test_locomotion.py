@@ -130,14 +130,15 @@ def test_batch_equals_loop_and_vmap(rng):
     t = tasks.make("locomotion_84", steps=SHORT)
     X = jnp.asarray(rng.uniform(-1, 1, (5, t.dim)), jnp.float32)
     batch = t.batch_loss(X)
-    loop = jnp.stack([t.loss(x) for x in X])
+    loss, grad = jax.jit(t.loss), jax.jit(jax.grad(t.loss))  # one design at a time, each compiled once
+    loop = jnp.stack([loss(x) for x in X])
     vm = jax.vmap(t.loss)(X)
     assert_close(batch, loop)
     assert_close(vm, loop)
     vals, grads = t.batch_value_and_grad(X)
     assert_close(vals, batch)
     for i in range(len(X)):
-        assert_grad_close(grads[i], jax.grad(t.loss)(X[i]))
+        assert_grad_close(grads[i], grad(X[i]))
 
 
 def test_float32_gradients_agree_with_float64(rng):

@@ -118,9 +118,9 @@ class RayExecutor:
                 env["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
         elif res["num_cpus"] > 1:
             env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={int(res['num_cpus'])}"
-        cache = os.environ.get("CODESCAPE_JAX_CACHE")
-        if cache:
-            env["CODESCAPE_JAX_CACHE"] = cache
+        for k in ("CODESCAPE_JAX_CACHE", "CODESCAPE_JAX_CACHE_MIN_SECONDS"):
+            if os.environ.get(k):
+                env[k] = os.environ[k]
         opts = {**res, "max_retries": self.system_retries, "retry_exceptions": False}
         if env:
             opts["runtime_env"] = {"env_vars": env}
