@@ -1,13 +1,14 @@
 """Optimisers behind one ``init`` / ``ask`` / ``tell`` interface, and the run loop."""
 
-from . import evolution, gradient, pfo  # noqa: F401 (registers the algorithms)
+from . import ablations, evolution, gradient, pfo  # noqa: F401 (registers the algorithms)
 from .base import Algorithm, hyperparameters, jitted, make, names, sanitize
 from .evolution import CMAES, GA
 from .gradient import SGD, Adam
 from .loop import default_population, optimize
 from .many import optimize_many
 from .result import Result
-from .pfo import GCPFO, PFO, GCPFONoP2, GCPFONoP3
+from .ablations import GCPFONoP2, GCPFONoP3
+from .pfo import GCPFO, PFO
 
 __all__ = [
     "Algorithm", "make", "names", "hyperparameters", "jitted", "sanitize",

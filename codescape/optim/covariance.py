@@ -9,7 +9,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-__all__ = ["gradient_eigenpairs", "bias", "pow2_scale"]
+__all__ = ["gradient_eigenpairs", "bias", "pow2_scale", "clip_factor"]
 
 
 @jax.custom_batching.custom_vmap
@@ -54,7 +54,7 @@ def gradient_eigenpairs(G):
     return s**2, vt.T
 
 
-def bias(lam, V, n: int, eps):
+def bias(lam, V, n: int, eps, sqrt: bool = False):
     """``beta = V Lambda~``, ``Lambda~ = Lambda / (tr(Lambda)/n + eps)`` (Eq. (5)).
 
     Args:
@@ -62,6 +62,20 @@ def bias(lam, V, n: int, eps):
         to the trace).
       V: ``(n, k)`` eigenvectors.
       n: the ambient dimension (the trace is averaged over all n eigenvalues).
+      sqrt: ``beta = V Lambda~^(1/2)`` instead (GC-PFO's ``step="sqrt"``): the step
+        covariance ``beta beta^T`` is then ``C / mean(lambda)``, not the paper's
+        ``V Lambda~^2 V^T``.
     """
     lam_t = lam / (jnp.sum(lam) / n + eps)  # Eq. (5): Lambda~ = Lambda / (tr(Lambda) / n + eps)
+    if sqrt:
+        lam_t = jnp.sqrt(lam_t)
     return V * lam_t[None, :]  # Eq. (5): beta = V Lambda~
+
+
+def clip_factor(norm):
+    """Per gradient, ``min(1, m / |g|)``, ``m`` the median norm of the region's non-zero
+    gradients (``norm``: ``(R, P, 1)``): ``grad_norm="clip"``."""
+    nz = norm > 0
+    med = jnp.nanmedian(jnp.where(nz, norm, jnp.nan), axis=1, keepdims=True)  # (R, 1, 1)
+    med = jnp.where(jnp.isfinite(med), med, 0.0)
+    return jnp.where(nz & (norm > med), med / jnp.where(nz, norm, 1.0), 1.0)

@@ -15,10 +15,10 @@ __all__ = ["SUMMARY_COLUMNS", "REGION_COLUMNS", "failed", "summarise"]
 
 #: history columns: how each per-region number is summarised over the regions
 SUMMARY = {"survivors": np.mean, "ed": np.median, "lam_max": np.max, "step_rms": np.mean, "on_bounds": np.mean,
-           "frozen": np.sum, "nonfinite": np.sum}
-SUMMARY_COLUMNS = ["survivors", "ed", "lam_max", "step_rms", "on_bounds", "diverged", "frozen", "nonfinite"]
+           "frozen": np.sum, "nonfinite": np.sum, "reseeded": np.sum}
+SUMMARY_COLUMNS = ["survivors", "ed", "lam_max", "step_rms", "on_bounds", "diverged", "frozen", "nonfinite", "reseeded"]
 REGION_COLUMNS = ["iteration", "region", "survivors", "ed", "lam_max", "step_rms", "on_bounds", "diverged", "frozen",
-                  "nonfinite"]
+                  "nonfinite", "reseeded"]
 
 
 def failed(losses, worst_loss) -> np.ndarray:

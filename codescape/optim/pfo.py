@@ -1,5 +1,5 @@
 """GC-PFO (Vaish & Brock, "Identifying and Exploiting Structure in Robot
-Co-Design", RA-L 2026, Algorithm 1), PFO, and the paper's two ablations.
+Co-Design", RA-L 2026, Algorithm 1) and PFO; the paper's two ablations are in ``ablations.py``.
 
 Per iteration ``i`` of ``iters``, for each of ``R`` regions of ``P`` particles
 (equation numbers as printed in the paper):
@@ -45,6 +45,32 @@ so every combination shares one compiled ``ask``/``tell``):
   a region PFO's isotropic step instead. Either way the diagnostics count it
   as frozen.
 
+Options beyond the paper (codescape's own). Each compiles into the program
+only when set (on/off is a static choice, the value is read from the state),
+so that with every default the program is the literal algorithm's, bit for bit:
+
+* ``step``: ``"literal"`` (default: ``beta = V Lambda~``, step covariance
+  ``sigma^2 V Lambda~^2 V^T``) or ``"sqrt"`` (``beta = V Lambda~^(1/2)``, step
+  covariance ``sigma^2 C / mean(lambda)``: on average as long as PFO's step).
+* ``grad_norm="clip"``: each gradient's norm capped at the median norm of the
+  region's non-zero gradients before C is formed (the landscape's "clipped"
+  reading): a heavy tail keeps its direction but not its weight.
+* ``shrinkage`` ``a`` in [0, 1] (default 0): the step is
+  ``sqrt(1 - a) beta eta + sqrt(a) eta'``, covariance ``(1 - a) beta beta^T + a I``
+  (with ``step="sqrt"``: ``(1 - a) C / mean(lambda) + a I``).
+* ``grad_step`` ``g`` (default 0): each particle also moves along its own
+  negative unit gradient by ``g x agreement x sigma sqrt(n)`` (``sigma sqrt(n)``:
+  the expected length of PFO's step), ``agreement`` in [0, 1] the length of the
+  mean of the region's unit gradients: near 1 where they agree, near
+  ``1 / sqrt(P)`` where they point anywhere (a chaotic region). A particle
+  without a finite gradient gets no drift.
+* ``trust`` (default None: off): a particle's move is at most this long, in
+  box units (longer moves are scaled down, their direction kept).
+* ``dead``: ``"keep"`` (default) or ``"reseed"``: a dead region (GC-PFO: every
+  gradient missing or zero; PFO: no finite loss) restarts from the ``P`` best
+  particles of the whole population with PFO's isotropic step; diagnostic
+  ``reseeded`` (only then recorded).
+
 Diagnostics (recorded per region at every ``tell``, no behaviour change):
 distinct survivors of the resampling, ED of ``C`` (from its eigenvalues, as
 the analysis), the largest normalised eigenvalue ``max Lambda~`` (up to ``n``
@@ -65,16 +91,13 @@ from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from .base import Algorithm, register
-from .covariance import bias, gradient_eigenpairs, pow2_scale
+from .covariance import bias, clip_factor, gradient_eigenpairs, pow2_scale
 
 __all__ = [
     "GCPFO",
     "PFO",
-    "GCPFONoP2",
-    "GCPFONoP3",
     "PFOState",
     "temperature",
     "resampling_probabilities",
@@ -86,13 +109,16 @@ __all__ = [
 COV_FROM = ("resampled", "evaluated")
 LOSS_SCALING = ("raw", "standardize")
 ZERO_GRAD = ("keep", "isotropic")
-GRAD_NORM = ("raw", "unit")
-#: the choices read at run time from a bool in ``state.hp``: (field, value, the bool's name)
+GRAD_NORM = ("raw", "unit", "clip")
+STEP = ("literal", "sqrt")
+DEAD = ("keep", "reseed")
+#: the choices read at run time from a bool in ``state.hp``: (field, value, the bool's name);
+#: ``grad_norm="clip"`` and the options beyond the paper are compiled in instead
 SWITCHES = (("cov_from", "resampled", "cov_resampled"), ("loss_scaling", "standardize", "loss_standardize"),
             ("grad_norm", "unit", "grad_unit"), ("zero_grad", "isotropic", "zero_isotropic"))
 
 #: per-region diagnostics recorded at every ``tell`` (:meth:`GCPFO.diagnostics`)
-DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen", "nonfinite")
+DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen", "nonfinite", "reseeded")
 
 
 @jax.tree_util.register_dataclass
@@ -157,11 +183,13 @@ class GCPFO(Algorithm):
       init_spread: spread of the particles around their region mean at start
         (None: ``sigma``).
       cov_from, loss_scaling, zero_grad, grad_norm: see the module docstring.
+      step, shrinkage, grad_step, trust, dead: codescape's options beyond the
+        paper (module docstring); the defaults are the literal algorithm.
     """
 
     name: ClassVar[str] = "gc-pfo"
     uses_grad: ClassVar[bool] = True
-    numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread")
+    numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread", "shrinkage", "grad_step", "trust")
     reads_iterations: ClassVar[bool] = False  # the schedules read state.hp["iterations"]
 
     particles: int = 50
@@ -173,6 +201,11 @@ class GCPFO(Algorithm):
     loss_scaling: str = "raw"
     zero_grad: str = "keep"
     grad_norm: str = "raw"
+    step: str = "literal"
+    shrinkage: float = 0.0
+    grad_step: float = 0.0
+    trust: float | None = None
+    dead: str = "keep"
 
     @property
     def init_spread_value(self) -> float:
@@ -199,6 +232,18 @@ class GCPFO(Algorithm):
             raise ValueError(f"zero_grad must be one of {ZERO_GRAD}, got {self.zero_grad!r}")
         if self.grad_norm not in GRAD_NORM:
             raise ValueError(f"grad_norm must be one of {GRAD_NORM}, got {self.grad_norm!r}")
+        if self.step not in STEP:
+            raise ValueError(f"step must be one of {STEP}, got {self.step!r}")
+        if self.dead not in DEAD:
+            raise ValueError(f"dead must be one of {DEAD}, got {self.dead!r}")
+        if not 0 <= self.shrinkage <= 1:
+            raise ValueError(f"shrinkage must lie in [0, 1] (the isotropic share of the step), got {self.shrinkage}")
+        if not self.grad_step >= 0:
+            raise ValueError(f"grad_step must be >= 0 (0: off), got {self.grad_step}")
+        if not self.uses_grad and self.grad_step:
+            raise ValueError(f"{self.name} uses no gradients: grad_step must be 0, got {self.grad_step}")
+        if self.trust is not None and not self.trust > 0:
+            raise ValueError(f"trust must be > 0 (box units) or None (off), got {self.trust}")
 
     @property
     def regions(self) -> int:
@@ -210,6 +255,8 @@ class GCPFO(Algorithm):
             "kappa": jnp.asarray(self.kappa, dtype),
             "eps": jnp.asarray(self.eps, dtype),
             "init_spread": jnp.asarray(self.init_spread_value, dtype),
+            **{k: jnp.asarray(getattr(self, k), dtype) for k in ("shrinkage", "grad_step") if getattr(self, k)},
+            **({"trust": jnp.asarray(self.trust, dtype)} if self.trust is not None else {}),
             # the planned iterations of the schedules (Algorithm 1's tau_i, the no-P2 k_i): in the
             # state, not the compiled program, so that every budget and restart shares one program
             "iterations": jnp.asarray(self.require("iterations"), dtype),
@@ -219,7 +266,11 @@ class GCPFO(Algorithm):
         }
 
     def static(self) -> "GCPFO":
-        return dataclasses.replace(super().static(), **{k: getattr(GCPFO, k) for k, _, _ in SWITCHES})
+        s = dataclasses.replace(super().static(), **{k: getattr(GCPFO, k) for k, _, _ in SWITCHES})
+        # the options beyond the paper: whether each is on is part of the program, its value is not
+        return dataclasses.replace(s, grad_norm="clip" if self.grad_norm == "clip" else s.grad_norm,
+                                   shrinkage=float(self.shrinkage > 0), grad_step=float(self.grad_step > 0),
+                                   trust=None if self.trust is None else 1.0)
 
     def init(self, key, dim: int, morphology=None) -> PFOState:
         key, k_mean, k_x = jax.random.split(key, 3)
@@ -234,7 +285,9 @@ class GCPFO(Algorithm):
     @property
     def diagnostic_names(self) -> tuple[str, ...]:
         """``DIAGNOSTICS``; without gradients (PFO) there is no ``C``, so no ``ed`` or ``lam_max``."""
-        return DIAGNOSTICS if self.uses_grad else tuple(k for k in DIAGNOSTICS if k not in ("ed", "lam_max"))
+        drop = {"reseeded"} if self.dead == "keep" else set()
+        drop |= set() if self.uses_grad else {"ed", "lam_max"}
+        return tuple(k for k in DIAGNOSTICS if k not in drop)
 
     def diagnostics(self, state: PFOState) -> dict:
         """Per-region diagnostics of the last ``tell``: ``{name: (R,)}`` (``DIAGNOSTICS``)."""
@@ -247,7 +300,7 @@ class GCPFO(Algorithm):
     # the search direction of one region: (n, k) matrix B with step sigma * B @ eta; ``eps`` is
     # Eq. (5)'s epsilon in the units of the region's (scaled) gradients
     def directions(self, lam, V, i, state: PFOState, eps):
-        return bias(lam, V, V.shape[0], eps)
+        return bias(lam, V, V.shape[0], eps, sqrt=self.step == "sqrt")
 
     def step_mask(self, key, state: PFOState, shape):
         """Multiplicative mask on the steps (all ones except in the no-P3 ablation)."""
@@ -279,6 +332,10 @@ class GCPFO(Algorithm):
             G = G / scale[:, None, None]
             norm = jnp.linalg.norm(G, axis=2, keepdims=True)
             G = jnp.where(hp["grad_unit"], G / jnp.where(norm > 0, norm, 1.0), G)
+            if self.grad_norm == "clip":
+                G = G * clip_factor(norm)
+            if self.grad_step:
+                drift = self.drift(G, idx, hp, n)
             eps = jnp.where(hp["grad_unit"], eps, eps / scale / scale)  # (R,)
             G = jnp.where(hp["cov_resampled"], jnp.take_along_axis(G, idx[..., None], axis=1), G)
             # Algorithm 1, Identify Task-Relevant Dimensions: Eqs. (3), (4), (5) per region
@@ -289,17 +346,31 @@ class GCPFO(Algorithm):
             frozen = jnp.all(G == 0, axis=(1, 2))  # (R,)
             iso = jax.random.normal(jax.random.fold_in(k_eta, 1), (R, P, n), X.dtype)
             step = jnp.where(hp["zero_isotropic"] & frozen[:, None, None], iso, step)
+            if self.shrinkage:
+                a = hp["shrinkage"]
+                step = jnp.sqrt(1 - a) * step + jnp.sqrt(a) * iso
+            dead = frozen
             total = jnp.sum(lam, axis=1)
             p = lam / jnp.where(total > 0, total, 1.0)[:, None]
             ed = jnp.where(total > 0, jnp.exp(-jnp.sum(jnp.where(p > 0, p * jnp.log(jnp.where(p > 0, p, 1.0)), 0.0), axis=1)), 0.0)
             lam_max = lam[:, 0] / (total / n + eps)
         else:
-            step = jax.random.normal(k_eta, (R, P, n), X.dtype)
+            step = iso = jax.random.normal(k_eta, (R, P, n), X.dtype)
             frozen = jnp.zeros((R,), bool)
+            dead = ~jnp.any(jnp.isfinite(L), axis=1)
             ed = lam_max = None
         mask = self.step_mask(k_mask, state, (R, P, n))
         if mask is not None:
             step = step * mask
+        if self.dead == "reseed":  # a dead region restarts from the P best particles, with isotropic steps
+            best = X.reshape(R * P, n)[jnp.argsort(L.reshape(R * P), stable=True)[:P]]
+            x_res = jnp.where(dead[:, None, None], best[None], x_res)
+            step = jnp.where(dead[:, None, None], iso, step)
+        if self.grad_step:
+            step = step + jnp.where(dead[:, None, None], 0.0, drift) / hp["sigma"]
+        if self.trust is not None:  # a move at most trust long: step * sigma scaled down to it
+            size = hp["sigma"] * jnp.linalg.norm(step, axis=2, keepdims=True)
+            step = jnp.where(size > hp["trust"], step * (hp["trust"] / jnp.where(size > 0, size, 1.0)), step)
         # a move that is not finite everywhere is not taken: the particle stays where it was resampled
         x_new = x_res + state.hp["sigma"] * step  # Algorithm 1, Update: x <- x + sigma beta eta
         bad = ~jnp.all(jnp.isfinite(x_new), axis=2)  # (R, P)
@@ -313,9 +384,20 @@ class GCPFO(Algorithm):
             "on_bounds": jnp.mean(jnp.abs(kept) >= 1.0, axis=(1, 2)),
             "frozen": frozen,
             "nonfinite": jnp.sum(bad, axis=1),
+            "reseeded": dead if self.dead == "reseed" else None,
         }
         diag = {k: v.astype(jnp.float32) for k, v in diag.items() if k in self.diagnostic_names}
         return PFOState(x=kept, iteration=i + 1, hp=state.hp, morph=state.morph, key=key, diag=diag)
+
+
+    def drift(self, G, idx, hp, n):
+        """``grad_step``: the move of each resampled particle along its own negative unit
+        gradient, ``grad_step x agreement x sigma sqrt(n)`` long (module docstring)."""
+        norm = jnp.linalg.norm(G, axis=2, keepdims=True)
+        unit = G / jnp.where(norm > 0, norm, 1.0)  # (R, P, n)
+        agreement = jnp.linalg.norm(jnp.mean(unit, axis=1), axis=1)  # (R,)
+        length = hp["grad_step"] * agreement * hp["sigma"] * jnp.sqrt(jnp.asarray(n, G.dtype))
+        return -length[:, None, None] * jnp.take_along_axis(unit, idx[..., None], axis=1)
 
 
 @register
@@ -325,49 +407,3 @@ class PFO(GCPFO):
 
     name: ClassVar[str] = "pfo"
     uses_grad: ClassVar[bool] = False
-
-
-@register
-@dataclass(frozen=True)
-class GCPFONoP2(GCPFO):
-    """Ablation "w/o P2": only the top ``k_i`` eigenvalues are kept, ``k_i``
-    falling linearly from ``n`` (first iteration) to 1 (last iteration); Lambda~
-    is then formed from the truncated spectrum (its mean over all n)."""
-
-    name: ClassVar[str] = "gc-pfo-no-p2"
-
-    def directions(self, lam, V, i, state, eps):
-        n = V.shape[0]
-        iters = state.hp["iterations"]
-        frac = jnp.where(iters > 1, i / jnp.maximum(iters - 1, 1), 1.0)
-        k = jnp.round(n - (n - 1) * jnp.clip(frac, 0.0, 1.0))
-        lam = jnp.where(jnp.arange(lam.shape[0]) < k, lam, 0.0)
-        return bias(lam, V, n, eps)
-
-
-@register
-@dataclass(frozen=True)
-class GCPFONoP3(GCPFO):
-    """Ablation "w/o P3": from iteration ``after`` on (default 20), each iteration
-    a random half of each region's particles moves only in morphology
-    dimensions and the other half only in control dimensions (the step is
-    masked). Needs the task's morphology mask (the loop passes it to ``init``)."""
-
-    name: ClassVar[str] = "gc-pfo-no-p3"
-    after: int = 20
-
-    def init(self, key, dim: int, morphology=None) -> PFOState:
-        m = None if morphology is None else np.asarray(morphology, bool)
-        if m is None or m.shape != (dim,) or m.all() or not m.any():
-            raise ValueError(
-                "gc-pfo-no-p3 needs the task's morphology mask, with both morphology and control "
-                f"parameters (shape ({dim},)); got {None if m is None else f'{int(m.sum())} of {m.size} morphology'}"
-            )
-        return super().init(key, dim, morphology=m)
-
-    def step_mask(self, key, state, shape):
-        R, P, n = shape
-        half = jax.vmap(lambda k: jax.random.permutation(k, P) < P // 2)(jax.random.split(key, R))  # (R, P)
-        morph = state.morph[None, None, :]
-        mask = jnp.where(half[..., None], morph, ~morph).astype(state.x.dtype)
-        return jnp.where(state.iteration >= self.after, mask, jnp.ones_like(mask))
