@@ -96,6 +96,38 @@ def test_region_sampling_reproducible_and_resumable(tmp_path):
     for r in a.rows:
         assert r["morphology_contribution"] + r["control_contribution"] == pytest.approx(1.0)
         assert 1.0 <= r["effective_dimensionality"] <= task.dim
+        assert np.isfinite(r["ftle"]) and r["ftle_max"] >= r["ftle"]
+
+
+class _Growth:
+    """A state that grows as exp(rate_i t) along design coordinate i (and a custom loss's
+    absent trajectory): its tangents, and so its FTLE, are known exactly."""
+
+    dim = 3
+
+    def __init__(self, rates, steps=201, dt=0.01):
+        from types import SimpleNamespace
+
+        self.rates = jnp.asarray(rates, jnp.float32)
+        self.config = SimpleNamespace(steps=steps, physics=SimpleNamespace(dt=dt))
+
+    def state_trajectory(self, x, every):
+        times = jnp.arange(0, self.config.steps, every)
+        t = times[:, None] * self.config.physics.dt
+        return times, jnp.exp(self.rates[None] * t) * x[None] + jnp.sin(t)  # (frames, 3)
+
+
+def test_ftle_of_a_known_exponential_growth():
+    key = jax.random.PRNGKey(0)
+    got = analysis.ftle(_Growth([1.5, 1.5, 1.5]), np.zeros(3), key, directions=3)
+    assert got["ftle"] == pytest.approx(1.5, abs=1e-4) and got["ftle_max"] == pytest.approx(1.5, abs=1e-4)
+    # along one growing axis of three the mean over directions lies below the largest; a contracting
+    # system has a negative exponent
+    mixed = analysis.ftle(_Growth([3.0, 0.0, 0.0]), np.zeros(3), key, directions=8)
+    assert 0 < mixed["ftle"] < mixed["ftle_max"] < 3.0 + 1e-4
+    assert analysis.ftle(_Growth([-2.0, -2.0, -2.0]), np.zeros(3), key)["ftle"] == pytest.approx(-2.0, abs=1e-4)
+    with pytest.raises(ValueError, match="directions must be >= 1"):
+        analysis.ftle(_Growth([1.0] * 3), np.zeros(3), key, directions=0)
 
 
 def test_small_analysis_end_to_end_writes_every_figure(tmp_path):

@@ -17,7 +17,9 @@ also records its gradient-norm tail (``grad_norm_tail``: max / median norm;
 for each reading of :data:`~codescape.analysis.structure.READINGS` (raw, the
 paper's; unit-normalised; norm-clipped at the region's median), ED, the
 eigenvectors needed for 90 % of the variance (``k90_*``) and the morphology
-contribution (``morphology_*``).
+contribution (``morphology_*``). At each region's mean, ``ftle`` and ``ftle_max``
+measure how chaotic the rollout is there (:mod:`codescape.analysis.chaos`): where
+they are high, gradients are a poor guide.
 
 Failed samples (a non-finite loss, or the task's ``worst_loss``) are left out of
 a region's covariance and contributions and counted in ``n_failed``.
@@ -43,6 +45,7 @@ from .. import io as cio
 from ..config import to_dict
 from ..devices import with_blas_threads
 from ..runs import RunDir
+from .chaos import CHAOS_COLUMNS, ftle
 from .structure import (READINGS, components_for, contributions, effective_dimensionality, explained_variance,
                         gradient_covariance, gradient_tail, reweighted, spectrum)
 
@@ -55,6 +58,8 @@ ROW_COLUMNS = [
     # the gradient-norm tail, and the structure under each reading of the gradients (structure.READINGS)
     "grad_norm_tail", "top_trace_share",
     *[f"{k}_{r}" for r in READINGS for k in ("ed", "k90", "morphology")],
+    # how chaotic the rollout is at the region's mean (analysis.chaos)
+    *CHAOS_COLUMNS,
 ]
 
 
@@ -123,8 +128,9 @@ def _failed(task, L):
     return bad
 
 
-def sample_region(task, mean, n_samples: int, sigma: float, key) -> dict:
-    """Sample one region and characterise it (see the module docstring).
+def sample_region(task, mean, n_samples: int, sigma: float, key, chaos_directions: int = 4) -> dict:
+    """Sample one region and characterise it (see the module docstring); ``chaos_directions``:
+    tangent directions of its ``ftle`` (0: not measured, NaN).
 
     Returns a dict with the row fields plus ``eigvals``, ``eigvecs``,
     ``explained``, ``grads`` and ``losses`` (all numpy).
@@ -154,7 +160,14 @@ def sample_region(task, mean, n_samples: int, sigma: float, key) -> dict:
     found = float(Lv.min()) if Lv.size else float("inf")
     # the quality is confirmed: the best sample re-evaluated alone in float64
     best = float(task.confirm(np.asarray(X)[~bad][np.argmin(Lv)][None])[0]) if Lv.size else float("inf")
+    chaos = {k: float("nan") for k in CHAOS_COLUMNS}
+    if chaos_directions:
+        try:
+            chaos = ftle(task, mean, jax.random.fold_in(key, 1), directions=chaos_directions)
+        except NotImplementedError:  # a task without a state trajectory (a custom loss)
+            pass
     return {
+        **chaos,
         "quality": -best,
         "best_loss": best,
         "found_best_loss": found,
@@ -193,6 +206,7 @@ def sample_regions(
     progress: bool = False,
     stop_after: int | None = None,
     compiled_loop: bool | None = None,
+    chaos_directions: int = 4,
 ) -> RegionSet:
     """Sample ``n_regions`` regions along a PFO trajectory (module docstring).
 
@@ -211,6 +225,8 @@ def sample_regions(
       compiled_loop: the PFO run's loop (:func:`~codescape.optim.optimize`; None:
         its default, compiled). The study passes False, so that the PFO run
         reuses the task's compiled batch evaluation.
+      chaos_directions: random directions of each region's ``ftle``
+        (:func:`~codescape.analysis.chaos.ftle`); 0: not measured.
     """
     from ..optim.loop import optimize
 
@@ -233,6 +249,7 @@ def sample_regions(
         "seed": int(seed),
         "population": population,
         "pfo_hparams": pfo_hparams,
+        "chaos_directions": int(chaos_directions),
         "versions": cio.versions(),
     }
     out = Path(out) if out is not None else None
@@ -271,7 +288,7 @@ def sample_regions(
     for r in todo:
         if stop_after is not None and done >= stop_after:
             raise KeyboardInterrupt(f"stopped after {done} regions (stop_after)")
-        res = sample_region(task, means[r], n_samples, sigma, region_key(seed, r))
+        res = sample_region(task, means[r], n_samples, sigma, region_key(seed, r), chaos_directions)
         z = {k: res[k] for k in ROW_COLUMNS if k in res}
         z.update(region=r, pfo_loss=float(pfo_losses[r]), eigvals=res["eigvals"], explained=res["explained"], mean=means[r])
         results[r] = z

@@ -69,7 +69,11 @@ def landscape(doc, root, sc, tasks, figs, summary):
     doc.p(f"Regions along a PFO trajectory ({sc.landscape_regions} per task at this scale; paper 1,000), N samples per "
           "region with sigma = 0.2. Each pattern is stated as numbers under three readings of the gradients: raw (the "
           "paper), unit-normalised (every sample weighs the same in C) and norm-clipped (norms above the region's "
-          "median scaled down to it). The tail columns say how much one gradient dominates a region.")
+          "median scaled down to it). The tail columns say how much one gradient dominates a region; the FTLE "
+          "(finite-time Lyapunov exponent of the rollout at the region's mean, from forward-mode tangents along 4 "
+          "random directions, codescape.analysis.chaos) how chaotic the rollout is there: where it is high, gradients "
+          "are long-tailed and a poor guide. Its Spearman correlations with the gradient-norm tail and with quality "
+          "say whether chaos is where the tails and the good designs are.")
     dirs, rows, pats, sets_dim = {}, [], {}, {}
     for c in pl.landscape_cells(sc, tasks):
         if is_done(root, c):
@@ -83,16 +87,19 @@ def landscape(doc, root, sc, tasks, figs, summary):
         sets_dim[t] = rs.means.shape[1]
         tail = rs.column("grad_norm_tail")
         share = rs.column("top_trace_share")
+        chaos = _chaos(rs, tail)
         for reading in ("raw", "unit", "clipped"):
             p = sm.patterns(rs.rows, reading, bins=bins, dim=sets_dim[t])
             pats.setdefault(t, {})[reading] = p
             rows.append([t, reading, f"{p['k90_median']:.3g} ({p['k90_min']:.0f}-{p['k90_max']:.0f}) of {rs.means.shape[1]}",
                          p["ed_median"], p["ed_slope"], p["ed_spearman"], p["morph_low"], p["morph_high"],
                          f"{np.nanmedian(tail):.3g} (max {np.nanmax(tail):.3g})" if reading == "raw" else "",
-                         f"{np.nanmedian(share):.2f}" if reading == "raw" else ""])
+                         f"{np.nanmedian(share):.2f}" if reading == "raw" else "",
+                         chaos if reading == "raw" else ""])
     doc.table(["task", "reading", "eigenvectors for 90% (median, range)", "ED median", "ED vs quality slope",
                "ED vs quality Spearman", "morphology share, lowest-quality bin", "highest-quality bin",
-               "max/median gradient norm (median over regions)", "share of tr C of the largest gradient"], rows)
+               "max/median gradient norm (median over regions)", "share of tr C of the largest gradient",
+               "FTLE 1/s: median (max); Spearman with tail, with quality"], rows)
     verdict = []
 
     def ci(v):
@@ -225,3 +232,22 @@ def readings(doc, root, sc, tasks, figs, summary, sel, init):
                                                                "reading, benchmark runs, every seed).")
     else:
         plt.close(fig)
+
+
+def _chaos(rs, tail) -> str:
+    """The FTLE column of one task's regions: median (max); Spearman with the tail and with quality."""
+    from scipy.stats import spearmanr
+
+    f = rs.column("ftle")
+    ok = np.isfinite(f)
+    if not ok.any():
+        return "not measured"
+    out = f"{np.median(f[ok]):.3g} (max {np.max(f[ok]):.3g})"
+    if ok.sum() >= 3:
+        q = rs.column("quality")
+        both = ok & np.isfinite(tail) & np.isfinite(q)
+        rt = spearmanr(f[both], np.log(tail[both]))[0] if both.sum() >= 3 else float("nan")
+        rq = spearmanr(f[both], q[both])[0] if both.sum() >= 3 else float("nan")
+        out += f"; {rt:+.2f}, {rq:+.2f}"
+    return out
+

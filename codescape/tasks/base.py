@@ -195,6 +195,12 @@ class Task:
             out = [np.asarray(fn(jnp.asarray(Xp[i:i + chunk], jnp.float64)), np.float64) for i in range(0, bp, chunk)]
         return np.concatenate(out)[:b]
 
+    def state_trajectory(self, x, every: int):
+        """``(times, S)``: the simulated state of one design ``x`` ``(dim,)`` every ``every``
+        steps, flattened to ``S`` ``(frames, m)``, ``times`` in steps; a pure JAX function of
+        ``x`` (differentiable, forward mode included), for :mod:`codescape.analysis.chaos`."""
+        raise NotImplementedError(f"{self.name} has no state trajectory")
+
     def rollout(self, x, frames: int | None = None):
         """The trajectory of one design, for rendering and analysis (task-specific).
 

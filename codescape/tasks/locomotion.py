@@ -227,6 +227,11 @@ class LocomotionTask(Task):
         final = ms.simulate(self.model, cfg.physics, params, cfg.steps - 1, checkpoint_every=cfg.checkpoint_every)
         return self._loss(final, bad, X.dtype)
 
+    def state_trajectory(self, x, every: int):
+        params, _ = self.to_params(x[None])
+        traj, times, _ = ms.trajectory(self.model, self.config.physics, params, self.config.steps - 1, every)
+        return times, traj.x.reshape(traj.x.shape[0], -1)  # node positions
+
     def rollout(self, x, frames: int | None = None) -> LocomotionRollout:
         x = self._check_design(x)
         n = self.config.steps - 1

@@ -337,6 +337,12 @@ class ManipulationTask(Task):
                              cfg.checkpoint_group)
         return self._loss(params, final, bad, X.shape[0])
 
+    def state_trajectory(self, x, every: int):
+        params, state, _ = self.to_params(x[None])
+        traj, times, _ = pbd.trajectory(self.model, self.config.physics, params, state, self.config.steps - 1, every)
+        F = traj.x.shape[0]  # finger particles, the object's centre and angle, every environment
+        return times, jnp.concatenate([traj.x.reshape(F, -1), traj.obj.c.reshape(F, -1), traj.obj.theta.reshape(F, -1)], 1)
+
     def rollout(self, x, frames: int | None = None) -> ManipulationRollout:
         """All environments of one design; about ``frames`` frames (None: every step)."""
         x = self._check_design(x)
