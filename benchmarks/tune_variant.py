@@ -4,7 +4,8 @@ Every run is one ``codescape.optimize`` at the laptop scale's task settings, bud
 populations (``codescape.study.scales.LAPTOP``; ``--budget`` overrides B), and every
 loss is its best design's float64 loss (``task.confirm``). Runs are appended to a JSON
 lines file as they finish (one line per run, the file rewritten atomically), so a
-killed or interrupted sweep resumes where it stopped; commit the file to share it.
+killed or interrupted sweep resumes where it stopped, and several sweeps (say one per task)
+can share one file; commit the file to share it.
 
 ``--phase tune`` runs the candidates (``CANDIDATES``, or ``--only NAME ...``) on the
 tuning seeds 0-4. ``--phase held-out`` runs the frozen preset, literal GC-PFO and every
@@ -33,7 +34,9 @@ import numpy as np
 import codescape as cs
 from codescape import io as cio
 from codescape import tasks
+from codescape.study.plan import VARIANTS
 from codescape.study.scales import LAPTOP, TASKS
+from codescape.study.sections import WHY
 
 TUNING_SEEDS = (0, 1, 2, 3, 4)
 HELD_OUT_SEEDS = (100, 101, 102, 103, 104)
@@ -53,6 +56,11 @@ CANDIDATES = {
     **{f"drift-{g}": ("gc-pfo", {**STD, "shrinkage": 1.0, "grad_step": g, "dead": "reseed"}) for g in (0.1, 0.3, 1.0)},
     **{f"blend-drift-{g}": ("gc-pfo", {**STD, "step": "sqrt", "shrinkage": 0.8, "grad_step": g, "dead": "reseed"})
        for g in (0.3,)},
+    # the paper's step geometry, standardised losses, plus the drift
+    "gc-std-drift-0.3": ("gc-pfo", {**STD, "grad_step": 0.3, "dead": "reseed"}),
+    # added after the first round: a longer drift helped on Locomotion_155 and Manipulation_216
+    **{f"drift-{g}": ("gc-pfo", {**STD, "shrinkage": 1.0, "grad_step": g, "dead": "reseed"}) for g in (3.0, 10.0)},
+    "gc-std-drift-1.0": ("gc-pfo", {**STD, "grad_step": 1.0, "dead": "reseed"}),
 }
 
 
@@ -75,14 +83,16 @@ def run_one(task_name: str, algo: str, opts: dict, seed: int, budget: int) -> di
     task = _TASKS[task_name]
     opts = dict(opts)
     pop = opts.pop("population", LAPTOP.population[task_name])
-    if algo in ("gc-pfo", "pfo"):
+    if algo in ("gc-pfo", "pfo", *VARIANTS):  # the GC-PFO family at the laptop benchmark's settings
         opts = {**GC, **opts}
     t0 = time.time()
     res = cs.optimize(task, algo, budget=budget, seed=seed, population=pop, **opts)
     loss = float(task.confirm(np.asarray(res.best_x)[None])[0])
+    cols = {c: res.column(c).astype(float) for c in WHY if res.history and c in res.history[0]}
+    diag = {c: float(np.mean(v[np.isfinite(v)])) for c, v in cols.items() if np.isfinite(v).any()}
     return {"task": task_name, "algo": algo, "options": opts, "population": pop, "seed": seed, "budget": budget,
             "loss": loss, "found": float(res.best_loss), "seconds": round(time.time() - t0, 1),
-            "frozen_region_iterations": list(res.frozen_region_iterations)}
+            "frozen_region_iterations": list(res.frozen_region_iterations), "diagnostics": diag}
 
 
 def l_init(tuned: dict, task: str) -> float:
@@ -100,11 +110,9 @@ def table(records: list[dict], tuned: dict, phase: str):
             by.setdefault((r["name"], r["budget"]), []).append(r)
         print(f"\n{task}  (L_init {L0:.4f}; {phase} seeds; float64 confirmed best losses)")
         sel = tuned["benchmark"][task]["selection"]
-        base = {k: v for k, v in sel.items() if k not in ("gc-pfo", "pfo")}
-        ref = max(base, key=lambda k: (L0 - base[k]["mean"]) / abs(L0))
-        ref_imp = (L0 - base[ref]["mean"]) / abs(L0)
-        print(f"  the laptop benchmark's best tuned baseline: {ref} {sel[ref]['hparams']}, {base[ref]['mean']:+.4f} "
-              f"(imp {ref_imp:+.3f}, seeds {base[ref]['seeds']}, laptop B)")
+        ref, ref_imp = reference(tuned, task)
+        print(f"  the laptop benchmark's best tuned baseline: {ref} {sel[ref]['hparams']}, {sel[ref]['mean']:+.4f} "
+              f"(imp {ref_imp:+.3f}, seeds {sel[ref]['seeds']}, laptop B)")
         budgets = sorted({b for _, b in by})
         for B in budgets:
             names = [n for n, b in by if b == B]
@@ -118,6 +126,73 @@ def table(records: list[dict], tuned: dict, phase: str):
                 print(f"  B={B:6d} {n:16s} {L.mean():+.4f} ({L.std():.3f})  imp {imp[n]:+.3f}  "
                       f"margin over the best other {margin:+7.1%}, over {ref} {(imp[n] - ref_imp) / abs(ref_imp):+7.1%}"
                       f"  seeds {seeds}")
+
+
+def why(records: list[dict], preset: str):
+    """Literal GC-PFO beside the preset: the runs' diagnostics, mean over iterations and seeds."""
+    rows = [r for r in records if r["name"] in ("gc-pfo", preset) and r.get("diagnostics")]
+    if not rows:
+        return
+    print(f"\nwhy the literal algorithm loses here: run diagnostics, mean over iterations and seeds")
+    print(f"  {'task':17s} {'B':>6s} {'algorithm':10s} " + " ".join(f"{h[:18]:>18s}" for h in WHY.values()))
+    by = {}
+    for r in rows:
+        by.setdefault((r["task"], r["budget"], r["name"]), []).append(r["diagnostics"])
+    for (t, B, n), ds in sorted(by.items()):
+        print(f"  {t:17s} {B:6d} {n:10s} " + " ".join(f"{np.mean([d[c] for d in ds if c in d]):18.3g}" for c in WHY))
+
+
+def reference(tuned: dict, task: str) -> tuple[str, float]:
+    """The laptop benchmark's best tuned baseline on ``task`` (SGD, Adam, CMA-ES, GA) and its improvement."""
+    L0 = l_init(tuned, task)
+    sel = {k: v for k, v in tuned["benchmark"][task]["selection"].items() if k not in ("gc-pfo", "pfo")}
+    ref = max(sel, key=lambda k: (L0 - sel[k]["mean"]) / abs(L0))
+    return ref, (L0 - sel[ref]["mean"]) / abs(L0)
+
+
+def selection(records: list[dict], tuned: dict, seeds=TUNING_SEEDS):
+    """The frozen rule: among the candidates run on every tuning seed of every task at the laptop
+    budgets, the one with the largest mean margin over the four tasks' best tuned baselines."""
+    full = {}
+    for r in records:
+        if r["budget"] == LAPTOP.budget[r["task"]]:
+            full.setdefault(r["name"], {}).setdefault(r["task"], {})[r["seed"]] = r["loss"]
+    rows = []
+    for name, by in full.items():
+        if set(by) != set(TASKS) or any(set(seeds) - set(v) for v in by.values()):
+            continue
+        m = {}
+        for t in TASKS:
+            ref, ref_imp = reference(tuned, t)
+            L0 = l_init(tuned, t)
+            imp = np.mean([(L0 - by[t][s]) / abs(L0) for s in seeds])
+            m[t] = (imp - ref_imp) / abs(ref_imp)
+        rows.append((float(np.mean(list(m.values()))), name, m))
+    print("\nselection (candidates complete on every task and tuning seed; margin over each task's best tuned "
+          "baseline):" if rows else "\nselection: no candidate is complete on every task and tuning seed yet")
+    for mean, name, m in sorted(rows, reverse=True):
+        print(f"  {name:16s} mean {mean:+7.1%}  " + "  ".join(f"{t} {v:+7.1%}" for t, v in m.items()))
+    return max(rows)[1] if rows else None
+
+
+def read(out: Path) -> list[dict]:
+    return [json.loads(line) for line in out.read_text().splitlines()] if out.exists() else []
+
+
+def append(out: Path, rec: dict) -> list[dict]:
+    """Add one run to the file (rewritten atomically, under a lock, so that several sweeps
+    can share it: each rereads what the others wrote); returns every run in it."""
+    import fcntl
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out.with_name(out.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        records = read(out)
+        key = lambda r: (r["task"], r["name"], r["seed"], r["budget"])  # noqa: E731
+        if key(rec) not in {key(r) for r in records}:
+            records.append(rec)
+            cio.atomic_write(out, "".join(json.dumps(r) + "\n" for r in records).encode())
+    return records
 
 
 def main():
@@ -137,7 +212,7 @@ def main():
     if a.phase == "held-out" and set(seeds) & set(TUNING_SEEDS):
         raise SystemExit(f"held-out seeds must not include the tuning seeds {TUNING_SEEDS}; got {seeds}")
     out = Path(a.out or f"docs/results/variant/{a.phase}.jsonl")
-    records = [json.loads(line) for line in out.read_text().splitlines()] if out.exists() else []
+    records = read(out)
     done = {(r["task"], r["name"], r["seed"], r["budget"]) for r in records}
     print(f"# {platform.processor() or platform.machine()}, codescape {cs.__version__}; {len(records)} runs in {out}")
     if not a.table:
@@ -154,10 +229,12 @@ def main():
                     if (task, name, seed, B) in done:
                         continue
                     rec = {"name": name, **run_one(task, algo, opts, seed, B)}
-                    records.append(rec)
-                    cio.atomic_write(out, "".join(json.dumps(r) + "\n" for r in records).encode())
+                    records = append(out, rec)
                     print(f"{task} {name} seed {seed} B {B}: {rec['loss']:+.4f} ({rec['seconds']} s)", flush=True)
     table(records, tuned, a.phase)
+    why(records, a.preset)
+    if a.phase == "tune":
+        selection(records, tuned)
 
 
 if __name__ == "__main__":

@@ -142,7 +142,7 @@ def test_paper_grid_is_the_papers():
     evo = {(a, hp["sigma"], p) for a, hp, p in g if a in ("cma-es", "ga")}
     assert len(evo) == 16 and {p for _, _, p in evo} == {50, 250}
     assert {p for a, _, p in pl.grid(sc, "manipulation_320") if a == "ga"} == {50, 500}
-    assert len(pl.benchmark_cells(sc, "locomotion_84")) == (2 + 20 + 16) * 5
+    assert len(pl.benchmark_cells(sc, "locomotion_84")) == (2 + len(pl.VARIANTS) + 20 + 16) * 5  # + codescape's variants
 
 
 # a small study: one task, two parts, so killing and resuming it is cheap
@@ -237,11 +237,25 @@ def test_paper_locomotion_scale_is_the_papers_protocol_on_the_locomotion_tasks()
     assert {c.budget for c in eff} == {500_000}
 
 
+def test_the_ablation_runs_each_variants_own_ablation_and_w_o_p2_from_p():
+    sc = scale("paper-locomotion")
+    cells = pl.ablation_cells(sc)
+    base = {"particles": sc.particles, "sigma": sc.sigma}
+    got = {(c.algo, json.dumps(c.hparams, sort_keys=True)) for c in cells}
+    want = {(a, json.dumps(base, sort_keys=True)) for a in pl.ABLATIONS}
+    want.add(("gc-pfo-no-p2", json.dumps({**base, **pl.NO_P2_FROM_P}, sort_keys=True)))
+    for v in pl.VARIANTS:
+        want |= {(a, json.dumps({**base, **hp}, sort_keys=True)) for _, a, hp in pl.variant_ablation(v)}
+    assert got == want and len(cells) == len(want) * len(sc.seeds)
+    bench = {c.id for c in pl.benchmark_cells(sc, sc.ablation_task)}
+    assert {c.id for c in cells if c.algo in pl.VARIANTS} <= bench  # the variant's own cells are the benchmark's
+
+
 def test_a_failing_cell_is_recorded_and_the_rest_finish(tmp_path):
     bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # 5 does not divide GC-PFO's population (16)
     r = run_study(bad, tmp_path, only=["locomotion_84", "benchmark"], progress=False, report=False)
     assert r["failed"] and all("multiple of particles" in v["error"] for v in r["failed"].values())
-    assert {json.loads(json.dumps(v["spec"]))["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo"}
+    assert {json.loads(json.dumps(v["spec"]))["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo", *pl.VARIANTS}
     assert any(rec["spec"]["algo"] == "cma-es" for rec in r["cells"].values())
     assert json.loads((tmp_path / "failed.json").read_text()).keys() == r["failed"].keys()
 
@@ -269,7 +283,9 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     for t in ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320"):
         assert f"| {t} |" in md  # the benchmark and margin tables
         assert list((out / "cells" / t / "render").rglob("best.gif")), t
-    for heading in ("Headline", "Sample efficiency", "Exploration", "Ablation", "Landscape structure",
+    for heading in ("Headline", "codescape's own variant", "Why the literal algorithm loses here",
+                    "GC-PFO+ (codescape)'s own ablation", "GC-PFO w/o P2, k from P", "Sample efficiency", "Exploration",
+                    "Ablation", "Landscape structure",
                     "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration"):
         assert heading in md, heading
     s = json.loads((out / "summary.json").read_text())

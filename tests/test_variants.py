@@ -3,6 +3,8 @@ whose answer is known: the step geometry, the clipped covariance, shrinkage towa
 the isotropic step, the gradient drift, the trust radius and the reseeding of dead
 regions; and that every default leaves the literal algorithm's program as it was."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -190,3 +192,36 @@ def test_bad_options_name_the_valid_choices(kw, words):
     assert words in str(e.value)
     with pytest.raises(ValueError, match="pfo uses no gradients: grad_step must be 0"):
         optim.make("pfo", grad_step=0.5)
+
+
+def test_the_preset_is_gc_pfo_with_other_defaults_and_its_ablation_follows_them():
+    from codescape.study import plan as pl
+
+    plus, literal = optim.make("gc-pfo+"), optim.make("gc-pfo")
+    assert isinstance(plus, optim.GCPFO) and "gc-pfo+" in optim.names()
+    opts = pl.variant_options("gc-pfo+")
+    assert opts and all(getattr(plus, k) != getattr(literal, k) for k in opts)
+    spelled = optim.make("gc-pfo", **opts)  # the preset is those options and nothing else
+    assert all(getattr(spelled, f.name) == getattr(plus, f.name) for f in dataclasses.fields(plus))
+    assert opts == {"loss_scaling": "standardize", "shrinkage": 1.0, "grad_step": 3.0, "dead": "reseed"}  # frozen
+    rows = pl.variant_ablation("gc-pfo+")
+    assert rows[0] == ("variant", "gc-pfo+", {}) and ("w/o P3", "gc-pfo-no-p3", opts) in rows
+    assert any(a == "gc-pfo-no-p2" for _, a, _ in rows) == (opts.get("shrinkage") != 1.0)  # no P2 without C
+    assert rows[-1][1:] == ("pfo", {k: v for k, v in opts.items() if k == "loss_scaling"})
+
+
+def test_no_p2_from_p_cuts_from_the_first_iteration():
+    n, p = 10, 4
+    lam = jnp.arange(n, 0, -1, dtype=jnp.float32)
+    V = jnp.eye(n)
+
+    def kept(k_from, i):
+        a = optim.make("gc-pfo-no-p2", population=2 * p, particles=p, iterations=5, k_from=k_from)
+        state = a.init(jax.random.PRNGKey(0), n)
+        B = np.asarray(a.directions(lam, V, i, state, 1e-8))
+        return int(np.sum(np.linalg.norm(B, axis=0) > 1e-6))
+
+    assert kept("n", 0) == n and kept("particles", 0) == p  # from n cuts nothing while k >= P
+    assert kept("n", 4) == kept("particles", 4) == 1
+    with pytest.raises(ValueError, match=r"k_from must be one of \('n', 'particles'\)"):
+        optim.make("gc-pfo-no-p2", k_from="rank")

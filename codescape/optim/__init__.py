@@ -1,6 +1,6 @@
 """Optimisers behind one ``init`` / ``ask`` / ``tell`` interface, and the run loop."""
 
-from . import ablations, evolution, gradient, pfo  # noqa: F401 (registers the algorithms)
+from . import ablations, evolution, gradient, pfo, variants  # noqa: F401 (registers the algorithms)
 from .base import Algorithm, hyperparameters, jitted, make, names, sanitize
 from .evolution import CMAES, GA
 from .gradient import SGD, Adam
@@ -9,9 +9,10 @@ from .many import optimize_many
 from .result import Result
 from .ablations import GCPFONoP2, GCPFONoP3
 from .pfo import GCPFO, PFO
+from .variants import GCPFOPlus
 
 __all__ = [
     "Algorithm", "make", "names", "hyperparameters", "jitted", "sanitize",
-    "GCPFO", "PFO", "GCPFONoP2", "GCPFONoP3", "SGD", "Adam", "CMAES", "GA",
+    "GCPFO", "PFO", "GCPFONoP2", "GCPFONoP3", "GCPFOPlus", "SGD", "Adam", "CMAES", "GA",
     "Result", "optimize", "optimize_many", "default_population",
 ]

@@ -22,15 +22,28 @@ __all__ = ["GCPFONoP2", "GCPFONoP3"]
 class GCPFONoP2(GCPFO):
     """Ablation "w/o P2": only the top ``k_i`` eigenvalues are kept, ``k_i``
     falling linearly from ``n`` (first iteration) to 1 (last iteration); Lambda~
-    is then formed from the truncated spectrum (its mean over all n)."""
+    is then formed from the truncated spectrum (its mean over all n).
+
+    C has rank at most ``P`` (``particles``), so while ``k_i >= P`` nothing is cut and the
+    ablation equals GC-PFO (the first ``(n - P) / (n - 1)`` of the run: 69% on
+    Locomotion_155 with P = 50). ``k_from="particles"`` (codescape's option, not the
+    paper's) lets ``k_i`` fall from ``min(P, n)`` instead, so that it cuts from the start.
+    """
 
     name: ClassVar[str] = "gc-pfo-no-p2"
+    k_from: str = "n"
+
+    def validate(self):
+        super().validate()
+        if self.k_from not in ("n", "particles"):
+            raise ValueError(f"k_from must be one of ('n', 'particles'), got {self.k_from!r}")
 
     def directions(self, lam, V, i, state, eps):
         n = V.shape[0]
+        top = n if self.k_from == "n" else min(self.particles, n)
         iters = state.hp["iterations"]
         frac = jnp.where(iters > 1, i / jnp.maximum(iters - 1, 1), 1.0)
-        k = jnp.round(n - (n - 1) * jnp.clip(frac, 0.0, 1.0))
+        k = jnp.round(top - (top - 1) * jnp.clip(frac, 0.0, 1.0))
         lam = jnp.where(jnp.arange(lam.shape[0]) < k, lam, 0.0)
         return bias(lam, V, n, eps, sqrt=self.step == "sqrt")
 

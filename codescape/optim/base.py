@@ -163,7 +163,7 @@ def register(cls: type[Algorithm]) -> type[Algorithm]:
 
 def names() -> list[str]:
     """Registered algorithm names."""
-    order = ["gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "sgd", "adam", "cma-es", "ga"]
+    order = ["gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+", "sgd", "adam", "cma-es", "ga"]
     return [n for n in order if n in _REGISTRY] + sorted(set(_REGISTRY) - set(order))
 
 

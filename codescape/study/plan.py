@@ -18,12 +18,16 @@ from .cells import Cell
 from .scales import PARTS, READINGS, TASKS, Scale
 
 __all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_cells", "benchmark", "extensions",
-           "BASELINES", "ALGORITHMS", "TUNED"]
+           "BASELINES", "VARIANTS", "ALGORITHMS", "TUNED"]
 
 #: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
 BASELINES = ("sgd", "adam", "cma-es", "ga")
-ALGORITHMS = ("gc-pfo", "pfo", *BASELINES)
+#: codescape's own GC-PFO variants, benchmarked beside the paper's algorithms (optim/variants.py)
+VARIANTS = ("gc-pfo+",)
+ALGORITHMS = ("gc-pfo", "pfo", *VARIANTS, *BASELINES)
 ABLATIONS = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
+#: the w/o P2 reading where the kept eigenvalues fall from P, not n (optim/ablations.py)
+NO_P2_FROM_P = {"k_from": "particles"}
 #: the tuned hyperparameter of each baseline, the one whose grid is extended past an edge
 TUNED = {"sgd": "learning_rate", "adam": "learning_rate", "cma-es": "sigma", "ga": "sigma"}
 
@@ -58,9 +62,10 @@ def _run(scale, task, algo, hp, seed, budget=None, population=None, **kw) -> Cel
 def grid(scale: Scale, task: str) -> list[tuple[str, dict, int | None]]:
     """``(algo, hyperparameters, population)`` of the benchmark on ``task`` (the paper's):
     GC-PFO and PFO with P particles per region and sigma; SGD (momentum 0.9) and
-    Adam over the learning rates; CMA-ES and GA over sigma x two populations."""
+    Adam over the learning rates; CMA-ES and GA over sigma x two populations; and codescape's
+    variants (``VARIANTS``) with GC-PFO's settings."""
     pfo_hp = {"particles": scale.particles, "sigma": scale.sigma}
-    out = [("gc-pfo", pfo_hp, _pop(scale, task)), ("pfo", pfo_hp, _pop(scale, task))]
+    out = [(a, pfo_hp, _pop(scale, task)) for a in ("gc-pfo", "pfo", *VARIANTS)]
     for algo in ("sgd", "adam"):
         out += [(algo, {"learning_rate": lr}, _pop(scale, task)) for lr in scale.learning_rates]
     for algo in ("cma-es", "ga"):
@@ -131,17 +136,52 @@ def benchmark(scale: Scale, task: str, root=None) -> list[Cell]:
 
 
 def ablation_cells(scale: Scale) -> list[Cell]:
-    """GC-PFO, PFO and the two ablations on the ablation task (GC-PFO's settings)."""
+    """GC-PFO, PFO and the two ablations on the ablation task (GC-PFO's settings), and
+    each variant's own ablation (:func:`variant_ablation`)."""
     task = scale.ablation_task
     if task not in scale.tasks:
         return []
     hp = {"particles": scale.particles, "sigma": scale.sigma}
     keep = scale.exploration_keep if task == scale.exploration_task else 0
+    same_budget = (scale.ablation_budget or scale.budget[task]) == scale.budget[task]
     out = []
     for algo in ABLATIONS:
-        k = keep if (algo in ("gc-pfo", "pfo") and (scale.ablation_budget or scale.budget[task]) == scale.budget[task]) else 0
+        k = keep if (algo in ("gc-pfo", "pfo") and same_budget) else 0
         out += [_run(scale, task, algo, hp, s, budget=scale.ablation_budget, population=_pop(scale, task), keep=k)
                 for s in scale.seeds]
+    # w/o P2 with k falling from P (C's largest rank) instead of n: it cuts from the first iteration
+    out += [_run(scale, task, "gc-pfo-no-p2", {**hp, **NO_P2_FROM_P}, s, budget=scale.ablation_budget,
+                 population=_pop(scale, task)) for s in scale.seeds]
+    for v in VARIANTS:
+        for _, algo, vhp in variant_ablation(v):
+            k = keep if (algo == v and same_budget) else 0  # the variant's own cells are the benchmark's
+            out += [_run(scale, task, algo, {**hp, **vhp}, s, budget=scale.ablation_budget,
+                         population=_pop(scale, task), keep=k) for s in scale.seeds]
+    return _unique(out)
+
+
+def variant_options(variant: str) -> dict:
+    """The options in which a variant's defaults differ from literal GC-PFO's."""
+    import dataclasses
+
+    from .. import optim
+
+    v, lit = optim.make(variant), optim.make("gc-pfo")
+    return {f.name: getattr(v, f.name) for f in dataclasses.fields(v)
+            if f.name not in ("population", "iterations") and getattr(v, f.name) != getattr(lit, f.name, None)}
+
+
+def variant_ablation(variant: str) -> list[tuple[str, str, dict]]:
+    """``(row, algo, hyperparameters)`` of a variant's ablation: the variant, its w/o P2 and
+    w/o P3 (the paper's ablations with the variant's options) and PFO under the same loss
+    scaling. W/o P2 is left out where the variant's step does not use C (shrinkage 1)."""
+    opts = variant_options(variant)
+    out = [("variant", variant, {})]
+    if opts.get("shrinkage") != 1.0:
+        out.append(("w/o P2", "gc-pfo-no-p2", opts))
+    out.append(("w/o P3", "gc-pfo-no-p3", opts))
+    scaling = {k: v for k, v in opts.items() if k == "loss_scaling"}
+    out.append((f"PFO, loss_scaling={scaling.get('loss_scaling', 'raw')}", "pfo", scaling))
     return out
 
 

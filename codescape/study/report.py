@@ -84,7 +84,7 @@ def write_report(root) -> Path:
               "(imp_GC-PFO - imp_next) / |imp_next| over the best of SGD, Adam, CMA-ES and GA.")
         head = ["task", "algorithm", "best hyperparameters", "population", "confirmed best (mean ± std)",
                 "as found (mean)", "improvement", "frozen region-iterations (all seeds)"]
-        rows, margin_rows = [], []
+        rows, margin_rows, variant_rows = [], [], []
         fig, axes = panels(len(tasks))
         for ax, t in zip(axes, tasks):
             if t not in init:
@@ -114,6 +114,11 @@ def write_report(root) -> Path:
                 margin_rows.append([t, pct(imps["gc-pfo"]), f"{NAMES[nxt]} {pct(base[nxt])}", pct(m),
                                     f"{p:.0f}%" + (f" ({NAMES[palgo]})" if palgo else ""),
                                     f"{100 * m - p:+.1f} points"])
+                for v in (v for v in pl.VARIANTS if v in imps):
+                    mv = sm.margin(imps[v], base[nxt])
+                    bench[t].setdefault("variant_margin", {})[v] = mv
+                    variant_rows.append([t, NAMES[v], pct(imps[v]), f"{NAMES[nxt]} {pct(base[nxt])}", pct(mv),
+                                         pct(sm.margin(imps[v], imps["gc-pfo"]))])
         path = save(fig, figs / "benchmark.png")
         doc.h(3, "Headline: GC-PFO's margin over the next best baseline (literal reading)")
         doc.table(["task", "GC-PFO improvement", "next best (improvement)", "margin (ours)", "margin (paper)",
@@ -132,6 +137,13 @@ def write_report(root) -> Path:
                   + f"Caveats: the {sc.name} scale ({iters} of GC-PFO per run); {len(sc.seeds)} seed{'s' if len(sc.seeds) != 1 else ''}; {n_edge} of "
                   f"{n_tuned} tuned baseline selections sit on an edge of their grid after its extension.")
         summary["selections_on_an_edge"] = {"edge": n_edge, "tuned": n_tuned}
+        if variant_rows:
+            doc.h(3, "codescape's own variant (not the paper's algorithm)")
+            doc.p("Options beyond the paper (codescape/optim/pfo.py), frozen as a preset on tuning seeds 0-4 "
+                  "(benchmarks/tune_variant.py, docs/study.md). These are the study's seeds, so this table is not the "
+                  "held-out evidence: docs/results/variant/held-out.jsonl is (seeds 100-104).")
+            doc.table(["task", "variant", "improvement", "next best baseline (improvement)", "margin",
+                       "margin over literal GC-PFO"], variant_rows)
         doc.table(head, rows)
         ext = _extension_rows(sc, root, tasks, sel)
         summary["grid_extensions"] = ext
@@ -209,9 +221,11 @@ def write_report(root) -> Path:
         t = sc.ablation_task
         doc.h(2, f"Ablation (paper: Ablation), {t}")
         recs = records(root, pl.ablation_cells(sc))
+        base_hp = {"particles": sc.particles, "sigma": sc.sigma}
         by = {}
         for r in recs:
-            by.setdefault(r["spec"]["algo"], []).append(r)
+            if r["spec"]["hparams"] == base_hp and r["spec"]["algo"] in pl.ABLATIONS:
+                by.setdefault(r["spec"]["algo"], []).append(r)
         Li = init.get(t, {}).get("L_init")
         rows, gaps = [], {}
         if Li is not None and "gc-pfo" in by:
@@ -227,10 +241,24 @@ def write_report(root) -> Path:
                 paper = PAPER["ablation_gap"].get(algo)
                 rows.append([NAMES[algo], f"{np.mean(L):.4g} ± {np.std(L):.2g}", pct(imp), pct(g) if g is not None else "—",
                              f"{paper}%" if paper else "—"])
+            kp = [r for r in recs if r["spec"]["algo"] == "gc-pfo-no-p2"
+                  and r["spec"]["hparams"] == {**base_hp, **pl.NO_P2_FROM_P}]
+            if kp:
+                L = [r["result"]["best_loss"] for r in kp]
+                imp = float(np.mean(sm.improvement(Li, L)))
+                gaps["gc-pfo-no-p2-from-p"] = sm.gap(imp_gc, imp)
+                rows.append([f"GC-PFO w/o P2, k from P = {sc.particles} (codescape)", f"{np.mean(L):.4g} ± {np.std(L):.2g}",
+                             pct(imp), pct(gaps["gc-pfo-no-p2-from-p"]), "—"])
         doc.table(["variant", "confirmed best (mean ± std)", "improvement", "gap to GC-PFO (ours)", "gap (paper)"], rows)
+        _variant_ablation(doc, sc, recs, Li, base_hp, summary)
         fig, axes = panels(1)
         plot_curves(axes[0], by, f"{t} (B = {sc.ablation_budget or sc.budget[t]}, {len(sc.seeds)} seeds)")
         iters = (sc.ablation_budget or sc.budget[t]) // population(sc, t)
+        n = _dim(sc, t)
+        if n > sc.particles:
+            doc.p(f"C has rank at most P = {sc.particles} (particles per region), so the paper's w/o P2 (k falls "
+                  f"from n = {n} to 1) cuts nothing while k >= P: it equals GC-PFO for the first "
+                  f"{(n - sc.particles) / (n - 1):.0%} of the run. The row 'k from P' lets k fall from P instead.")
         if iters <= 20:
             doc.p(f"Note: these runs have {iters} iterations; w/o P3 restricts the steps only from iteration 20 on "
                   "(the paper's rule), so at this scale it equals GC-PFO.")
@@ -278,6 +306,39 @@ def write_report(root) -> Path:
               "img.fig{max-width:100%}figcaption{font-size:13px;color:#444}pre{background:#f4f4f4;padding:1em;"
               "overflow:auto;font-size:12px}</style></head><body>" + "\n".join(doc.html) + "</body></html>")
     return cio.atomic_write(root / "report.html", page.encode())
+
+
+def _dim(sc: Scale, task: str) -> int:
+    from .cells import _make_task
+
+    return int(_make_task(task, json.dumps(dict(sc.tasks[task]), sort_keys=True)).dim)
+
+
+def _variant_ablation(doc, sc, recs, Li, base_hp, summary):
+    """Each variant's own ablation (``plan.variant_ablation``): gap of each row to the variant."""
+    for v in pl.VARIANTS:
+        groups = {}
+        for row, algo, hp in pl.variant_ablation(v):
+            groups[row] = [r for r in recs if r["spec"]["algo"] == algo and r["spec"]["hparams"] == {**base_hp, **hp}]
+        if Li is None or not groups["variant"]:
+            continue
+        imp = {k: float(np.mean(sm.improvement(Li, [r["result"]["best_loss"] for r in g]))) for k, g in groups.items() if g}
+        rows = []
+        for k, g in groups.items():
+            if not g:
+                continue
+            L = [r["result"]["best_loss"] for r in g]
+            label = NAMES[v] if k == "variant" else (f"{NAMES[v].split(' (')[0]} {k}" if k.startswith("w/o") else k)
+            rows.append([label, f"{np.mean(L):.4g} ± {np.std(L):.2g}", pct(imp[k]),
+                         "—" if k == "variant" else pct(sm.gap(imp["variant"], imp[k]))])
+        opts = pl.variant_options(v)
+        doc.p(f"{NAMES[v]}'s own ablation: the paper's ablations run with its options ({json.dumps(opts)}), and PFO "
+              "under the same loss scaling."
+              + (" Its step does not use C (shrinkage 1), so w/o P2 (the kept eigenvalues fall from n to 1) would "
+                 "equal it and is not run." if opts.get("shrinkage") == 1.0 else
+                 f" C has rank at most P = {sc.particles}, so w/o P2 equals the variant while k >= P."))
+        doc.table(["variant", "confirmed best (mean ± std)", "improvement", f"gap to {NAMES[v]}"], rows)
+        summary.setdefault("variant_ablation", {})[v] = {k: imp[k] for k in imp}
 
 
 def _frozen(recs) -> str:

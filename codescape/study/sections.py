@@ -232,6 +232,42 @@ def readings(doc, root, sc, tasks, figs, summary, sel, init):
                                                                "reading, benchmark runs, every seed).")
     else:
         plt.close(fig)
+    _why_literal_loses(doc, root, sc, tasks, sel, summary)
+
+
+#: diagnostics of the "why the literal algorithm loses" table: history.csv column -> heading
+WHY = {"step_rms": "RMS step (box units)", "on_bounds": "on the bounds", "diverged": "diverged",
+       "frozen": "frozen regions", "ed": "ED of C", "survivors": "distinct survivors"}
+
+
+def _why_literal_loses(doc, root, sc, tasks, sel, summary):
+    """Literal GC-PFO against codescape's variants (``plan.VARIANTS``), from the benchmark
+    runs' per-iteration diagnostics: each column is the mean over iterations and seeds."""
+    rows, out = [], {}
+    for t in tasks:
+        for algo in ("gc-pfo", *pl.VARIANTS):
+            best = sel.get((t, algo))
+            if best is None:
+                continue
+            hs = [cio.read_table(root / "cells" / r["id"] / "history.csv")
+                  for r in best_config_records(root, sc, t, algo, best)]
+            hs = [h for h in hs if h]
+            if not hs:
+                continue
+            m = {c: float(np.mean([np.mean([row[c] for row in h]) for h in hs])) for c in WHY}
+            out.setdefault(t, {})[algo] = {**m, "confirmed_best": best["mean"], "seeds": len(hs)}
+            rows.append([t, NAMES[algo], f"{best['mean']:.4g}", *(f"{m[c]:.3g}" for c in WHY), len(hs)])
+    if not any(len(v) > 1 for v in out.values()):
+        return
+    doc.h(3, "Why the literal algorithm loses here")
+    doc.p("Per task, literal GC-PFO beside codescape's variant at the benchmark's settings: the mean over "
+          "iterations and seeds of the run diagnostics (GC-PFO's figure above). What to read: an ED of C near 1 "
+          "is a rank-one C, along which the literal step beta = V Lambda~ moves; a step longer than the box's "
+          "half-width (1) puts coordinates on the bounds and sends evaluations to divergence; a region whose "
+          "particles all diverged stays frozen (the share of regions per iteration); few distinct survivors is "
+          "strong selection. ED of C is computed by every variant, whether its step uses C or not.")
+    doc.table(["task", "algorithm", "confirmed best (mean)", *WHY.values(), "seeds"], rows)
+    summary["why_literal_loses"] = out
 
 
 def _chaos(rs, tail) -> str:

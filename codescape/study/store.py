@@ -8,7 +8,7 @@ each export is also a git commit of the store. The compact form of a cell is wha
 report is built from, without checkpoints (:func:`compact_files`):
 
 * every cell: ``cell.json``, the run's ``config.json`` and ``best.npz``;
-* GC-PFO-family and PFO runs: ``history.csv`` (the report's diagnostics figure);
+* GC-PFO-family (variants included) and PFO runs: ``history.csv`` (the report's diagnostics figure);
 * runs of the study's first seed: ``explored.npz`` (the t-SNE uses that seed);
 * landscape cells: the regions (``regions/``, ``regions.csv``, ``means.npz``);
 * renderings: the GIF and the still.
@@ -24,7 +24,7 @@ from .. import io as cio
 
 __all__ = ["compact_files", "import_cells", "export_cell", "export_report", "commit"]
 
-_GC_FAMILY = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
+_GC_FAMILY = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+")
 
 
 def compact_files(cell_dir: Path, spec: dict, first_seed: int) -> list[Path]:

@@ -1,0 +1,42 @@
+"""codescape's own GC-PFO variant: a named preset of the options beyond the paper.
+
+``gc-pfo+`` is :class:`~codescape.optim.pfo.GCPFO` with other defaults, frozen from the
+tuning sweep alone (``benchmarks/tune_variant.py --phase tune``: the laptop scale's
+settings and budgets, tuning seeds 0-4, ``docs/results/variant/tune.jsonl``; the rule:
+the largest mean margin over each task's best tuned baseline), and reported on held-out
+seeds (``--phase held-out``, seeds 100-104). ``gc-pfo`` stays the paper's literal
+algorithm. Every default can still be overridden like any option.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from .base import register
+from .pfo import GCPFO
+
+__all__ = ["GCPFOPlus"]
+
+
+@register
+@dataclass(frozen=True)
+class GCPFOPlus(GCPFO):
+    """GC-PFO+ (codescape's variant; module docstring): the candidate ``drift-3.0`` of the
+    tuning sweep, the largest mean margin over the four tasks' best tuned baselines on the
+    tuning seeds (-8.0%; ``docs/study.md``). Its defaults:
+
+    * ``loss_scaling="standardize"``: the resampling weights see each region's losses
+      standardised, so that losses 0.1 apart still select;
+    * ``shrinkage=1.0``: PFO's isotropic step (the gradient covariance does not shape it);
+    * ``grad_step=3.0``: each particle also moves along its own negative unit gradient, by
+      3 x the region's gradient agreement x ``sigma sqrt(n)``: the structure it exploits is
+      the gradients' direction, as far as the region's gradients agree;
+    * ``dead="reseed"``: a region with no usable gradient restarts from the best particles.
+    """
+
+    name: ClassVar[str] = "gc-pfo+"
+    loss_scaling: str = "standardize"
+    shrinkage: float = 1.0
+    grad_step: float = 3.0
+    dead: str = "reseed"
