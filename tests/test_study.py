@@ -8,6 +8,7 @@ import dataclasses
 import json
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -251,6 +252,24 @@ def test_the_ablation_runs_each_variants_own_ablation_and_w_o_p2_from_p():
     assert {c.id for c in cells if c.algo in pl.VARIANTS} <= bench  # the variant's own cells are the benchmark's
 
 
+def test_the_report_lists_its_deviations_and_compares_with_the_committed_laptop_study(tmp_path):
+    from codescape.study import report as rp
+    from codescape.study.document import Doc
+
+    sc, doc, summary = scale("paper-locomotion"), Doc(tmp_path), {}
+    rp._deviations(doc, sc, ("locomotion_84", "locomotion_155"), summary)
+    assert "efficiency_factor: 10 (paper scale: 1000)" in summary["deviations"]
+    assert not any(d.startswith("budget") for d in summary["deviations"])  # B is the paper scale's
+    laptop = json.loads(Path("docs/results/laptop/summary.json").read_text())["benchmark"]["locomotion_84"]
+    sel = {("locomotion_84", "gc-pfo"): {"mean": -0.7, "seeds": [0, 1, 2, 3, 4], "hparams": {"sigma": 0.2}}}
+    bench = {"locomotion_84": {"margin": {"next": "adam", "margin": 0.05}}}
+    rp._compare(doc, sc, ("locomotion_84",), bench, sel, {"locomotion_84": {"L_init": laptop["L_init"]}}, summary)
+    md = "".join(doc.md)
+    assert summary["compared_with"] == "laptop" and "### Against the laptop scale" in md
+    assert f"| locomotion_84 | GC-PFO | {laptop['selection']['gc-pfo']['mean']:.4g} (3 seeds) | -0.7 (5 seeds) |" in md
+    assert f"{100 * laptop['margin']['margin']:.1f}% -> 5.0%" in md
+
+
 def test_a_failing_cell_is_recorded_and_the_rest_finish(tmp_path):
     bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # 5 does not divide GC-PFO's population (16)
     r = run_study(bad, tmp_path, only=["locomotion_84", "benchmark"], progress=False, report=False)
@@ -283,7 +302,7 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     for t in ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320"):
         assert f"| {t} |" in md  # the benchmark and margin tables
         assert list((out / "cells" / t / "render").rglob("best.gif")), t
-    for heading in ("Headline", "codescape's own variant", "Why the literal algorithm loses here",
+    for heading in ("Deviations from the paper's protocol", "Headline", "codescape's own variant", "Why the literal algorithm loses here",
                     "GC-PFO+ (codescape)'s own ablation", "GC-PFO w/o P2, k from P", "Sample efficiency", "Exploration",
                     "Ablation", "Landscape structure",
                     "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration"):

@@ -14,6 +14,7 @@ tables out and say so; failed cells are listed.
 
 from __future__ import annotations
 
+import dataclasses
 import html
 import json
 from pathlib import Path
@@ -64,6 +65,7 @@ def write_report(root) -> Path:
           + f"; seeds {list(sc.seeds)}; SGD/Adam learning rates {[float(f'{v:.3g}') for v in sc.learning_rates]}; "
           f"CMA-ES/GA sigma {list(sc.evo_sigmas)} x populations {dict((t, list(sc.evo_populations[t])) for t in tasks)}; "
           f"GC-PFO/PFO {sc.particles} particles per region, sigma {sc.sigma}.")
+    _deviations(doc, sc, tasks, summary)
     _time_table(doc, root, sc, parts, tasks, summary)
 
     # ---------------------------------------------------------------- benchmark
@@ -137,6 +139,7 @@ def write_report(root) -> Path:
                   + f"Caveats: the {sc.name} scale ({iters} of GC-PFO per run); {len(sc.seeds)} seed{'s' if len(sc.seeds) != 1 else ''}; {n_edge} of "
                   f"{n_tuned} tuned baseline selections sit on an edge of their grid after its extension.")
         summary["selections_on_an_edge"] = {"edge": n_edge, "tuned": n_tuned}
+        _compare(doc, sc, tasks, bench, sel, init, summary)
         if variant_rows:
             doc.h(3, "codescape's own variant (not the paper's algorithm)")
             doc.p("Options beyond the paper (codescape/optim/pfo.py), frozen as a preset on tuning seeds 0-4 "
@@ -306,6 +309,90 @@ def write_report(root) -> Path:
               "img.fig{max-width:100%}figcaption{font-size:13px;color:#444}pre{background:#f4f4f4;padding:1em;"
               "overflow:auto;font-size:12px}</style></head><body>" + "\n".join(doc.html) + "</body></html>")
     return cio.atomic_write(root / "report.html", page.encode())
+
+
+#: scale -> the scale whose committed results (``docs/results/<name>/summary.json``) its report compares with
+COMPARE = {"paper-locomotion": "laptop", "paper": "laptop"}
+
+
+def _deviations(doc, sc, tasks, summary):
+    """Every setting in which this scale departs from the ``paper`` scale (the paper's protocol)."""
+    from .scales import PAPER
+
+    out = []
+    if tuple(tasks) != tuple(PAPER.tasks):
+        out.append(f"tasks: {', '.join(tasks)} (paper: all four)")
+    for f in dataclasses.fields(Scale):
+        if f.name in ("name", "tasks"):
+            continue
+        mine, theirs = getattr(sc, f.name), getattr(PAPER, f.name)
+        if isinstance(mine, dict) and isinstance(theirs, dict):
+            mine = {t: v for t, v in mine.items() if t in tasks}
+            theirs = {t: v for t, v in theirs.items() if t in tasks}
+            mine, theirs = json.loads(json.dumps(mine)), json.loads(json.dumps(theirs))
+        elif isinstance(mine, (tuple, list)) and isinstance(theirs, (tuple, list)):
+            mine, theirs = list(mine), list(theirs)
+        if f.name == "learning_rates":
+            mine, theirs = [float(f"{v:.3g}") for v in mine], [float(f"{v:.3g}") for v in theirs]
+        if mine != theirs:
+            out.append(f"{f.name}: {json.dumps(mine)} (paper scale: {json.dumps(theirs) if theirs is not None else 'unset'})")
+    doc.h(3, "Deviations from the paper's protocol")
+    doc.p("The paper scale is the paper's protocol where the paper states it; where it is silent codescape chose: "
+          "B = 50,000 for the benchmark (the paper gives 50,000 for its exploration and ablation runs and does not "
+          "state its benchmark budget), baseline grids extended past an edge (listed under the benchmark), "
+          f"{PAPER.exploration_keep} designs kept per iteration for the t-SNE. This scale departs from it in: "
+          + ("; ".join(out) if out else "nothing") + ".")
+    summary["deviations"] = out
+
+
+def _committed_summary(name: str):
+    for base in (Path.cwd(), Path(__file__).resolve().parents[2]):
+        f = base / "docs" / "results" / name / "summary.json"
+        if f.exists():
+            return f, cio.load_json(f)
+    return None, None
+
+
+def _compare(doc, sc, tasks, bench, sel, init, summary):
+    """What moved against another scale's committed results (``COMPARE``): per task and
+    algorithm, the confirmed best at its selected hyperparameters, and GC-PFO's margin."""
+    other = COMPARE.get(sc.name)
+    path, theirs = _committed_summary(other) if other else (None, None)
+    if theirs is None:
+        return
+    rows = []
+    for t in tasks:
+        tb = theirs.get("benchmark", {}).get(t)
+        if not tb or t not in init:
+            continue
+        for algo in pl.ALGORITHMS:
+            mine = sel.get((t, algo))
+            old = tb.get("selection", {}).get(algo)
+            if mine is None or old is None:
+                continue
+            rows.append([t, NAMES[algo], f"{old['mean']:.4g} ({len(old['seeds'])} seeds)",
+                         f"{mine['mean']:.4g} ({len(mine['seeds'])} seeds)",
+                         f"{pct(sm.improvement(tb['L_init'], old['mean']))} -> "
+                         f"{pct(sm.improvement(init[t]['L_init'], mine['mean']))}",
+                         f"{json.dumps(old['hparams'])} -> {json.dumps(mine['hparams'])}"])
+        if "margin" in tb and "margin" in bench.get(t, {}):
+            rows.append([t, "GC-PFO's margin", "next best: " + NAMES.get(tb["margin"]["next"], tb["margin"]["next"]),
+                         "next best: " + NAMES.get(bench[t]["margin"]["next"], bench[t]["margin"]["next"]),
+                         f"{pct(tb['margin']['margin'])} -> {pct(bench[t]['margin']['margin'])}", ""])
+    if not rows:
+        return
+    doc.h(3, f"Against the {other} scale")
+    from .scales import scale as scale_
+
+    o = scale_(other)
+    doc.p(f"What moved from the committed {other} study ({path.relative_to(path.parents[3])}; B = "
+          + ", ".join(f"{o.budget[t]:,} on {t}" for t in tasks if t in o.budget)
+          + f", seeds {list(o.seeds)}, task settings {json.dumps({t: o.tasks[t] for t in tasks if t in o.tasks})}) "
+          f"to this one (B = " + ", ".join(f"{sc.budget[t]:,}" for t in tasks) + f", seeds {list(sc.seeds)}): each "
+          "algorithm's mean confirmed best at its own selected hyperparameters, and GC-PFO's margin over the next best "
+          "baseline.")
+    doc.table(["task", "algorithm", other, sc.name, "improvement", "selected hyperparameters"], rows)
+    summary["compared_with"] = other
 
 
 def _dim(sc: Scale, task: str) -> int:
