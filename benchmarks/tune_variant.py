@@ -37,6 +37,7 @@ from codescape import tasks
 from codescape.study.plan import VARIANTS
 from codescape.study.scales import LAPTOP, TASKS
 from codescape.study.sections import WHY
+from codescape.study.variant import held_out
 
 TUNING_SEEDS = (0, 1, 2, 3, 4)
 HELD_OUT_SEEDS = (100, 101, 102, 103, 104)
@@ -126,6 +127,18 @@ def table(records: list[dict], tuned: dict, phase: str):
                 print(f"  B={B:6d} {n:16s} {L.mean():+.4f} ({L.std():.3f})  imp {imp[n]:+.3f}  "
                       f"margin over the best other {margin:+7.1%}, over {ref} {(imp[n] - ref_imp) / abs(ref_imp):+7.1%}"
                       f"  seeds {seeds}")
+
+
+def verdict(records: list[dict], tuned: dict, preset: str):
+    """The held-out table: the preset against the best baseline on the seeds all have run."""
+    rows = held_out(records, {t: l_init(tuned, t) for t in TASKS}, preset)
+    print(f"\nheld-out: {preset} against the best tuned baseline (PFO under both loss scalings among them), "
+          "on the seeds every configuration has run")
+    for r in rows:
+        lit = "" if r["over_literal"] is None else f", over literal GC-PFO {r['over_literal']:+7.1%}"
+        miss = f"  (not run yet: {', '.join(r['missing'])})" if r["missing"] else ""
+        print(f"  {r['task']:17s} B={r['budget']:6d} {r['loss']:+.4f} vs {r['best']} {r['best_loss']:+.4f}: margin "
+              f"{r['margin']:+7.1%}{lit}  seeds {r['seeds']}{miss}")
 
 
 def why(records: list[dict], preset: str):
@@ -233,6 +246,8 @@ def main():
                     print(f"{task} {name} seed {seed} B {B}: {rec['loss']:+.4f} ({rec['seconds']} s)", flush=True)
     table(records, tuned, a.phase)
     why(records, a.preset)
+    if a.phase == "held-out":
+        verdict(records, tuned, a.preset)
     if a.phase == "tune":
         selection(records, tuned)
 

@@ -341,3 +341,18 @@ def test_report_renders_in_headless_chromium(smoke_study):
     assert title == "codescape study: smoke" and h1.startswith("Scale: smoke")
     assert len(imgs) == n_figures and n_figures >= 12
     assert all(done and nat > 0 and shown > 0 for done, nat, shown in imgs), imgs
+
+
+def test_held_out_compares_on_the_seeds_every_configuration_has_run():
+    from codescape.study.variant import held_out
+
+    def rec(name, seed, loss):
+        return {"task": "locomotion_84", "budget": 5000, "name": name, "seed": seed, "loss": loss}
+
+    recs = [rec("gc-pfo+", 100, -0.8), rec("gc-pfo+", 101, -0.6), rec("gc-pfo", 100, -0.5), rec("gc-pfo", 101, -0.5),
+            rec("adam", 100, -0.6), rec("adam", 101, -0.7), rec("pfo-std", 100, -0.9)]  # pfo-std: seed 100 only
+    (r,) = held_out(recs, {"locomotion_84": -0.2})
+    assert r["seeds"] == [100] and r["best"] == "pfo-std" and r["loss"] == pytest.approx(-0.8)
+    assert r["margin"] == pytest.approx((3.0 - 3.5) / 3.5) and r["over_literal"] == pytest.approx((3.0 - 1.5) / 1.5)
+    assert r["missing"] == ["sgd", "cma-es", "ga", "pfo"]
+    assert held_out([rec("adam", 100, -0.6)], {"locomotion_84": -0.2}) == []  # no preset: no row

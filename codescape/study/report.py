@@ -147,6 +147,7 @@ def write_report(root) -> Path:
                   "held-out evidence: docs/results/variant/held-out.jsonl is (seeds 100-104).")
             doc.table(["task", "variant", "improvement", "next best baseline (improvement)", "margin",
                        "margin over literal GC-PFO"], variant_rows)
+        _held_out(doc, summary)
         doc.table(head, rows)
         ext = _extension_rows(sc, root, tasks, sel)
         summary["grid_extensions"] = ext
@@ -393,6 +394,32 @@ def _compare(doc, sc, tasks, bench, sel, init, summary):
           "baseline.")
     doc.table(["task", "algorithm", other, sc.name, "improvement", "selected hyperparameters"], rows)
     summary["compared_with"] = other
+
+
+def _held_out(doc, summary):
+    """The variant on held-out seeds (``study/variant.py``), from the committed runs."""
+    from . import variant
+
+    path = next((b / "docs" / "results" / "variant" / "held-out.jsonl" for b in (Path.cwd(), Path(__file__).resolve().parents[2])
+                 if (b / "docs" / "results" / "variant" / "held-out.jsonl").exists()), None)
+    _, laptop = _committed_summary("laptop")
+    if path is None or laptop is None:
+        return
+    recs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows = variant.held_out(recs, {t: b["L_init"] for t, b in laptop["benchmark"].items()})
+    if not rows:
+        return
+    doc.h(3, "codescape's variant on held-out seeds")
+    doc.p("The evidence for the variant: benchmarks/tune_variant.py --phase held-out (docs/results/variant/held-out.jsonl) "
+          "runs it, literal GC-PFO and every baseline at the laptop benchmark's tuned settings (PFO under both loss "
+          "scalings) at the laptop scale's task settings, on seeds 100-104 that no choice saw; every loss confirmed "
+          "in float64. Each row compares on the seeds every configuration has run.")
+    doc.table(["task", "B", "GC-PFO+ confirmed best (mean)", "best baseline (mean)", "margin", "margin over literal GC-PFO",
+               "seeds", "baselines not run yet"],
+              [[r["task"], f"{r['budget']:,}", f"{r['loss']:.4g}", f"{NAMES.get(r['best'], r['best'])} {r['best_loss']:.4g}",
+                pct(r["margin"]), pct(r["over_literal"]), ", ".join(map(str, r["seeds"])), ", ".join(r["missing"]) or "—"]
+               for r in rows])
+    summary["held_out"] = rows
 
 
 def _dim(sc: Scale, task: str) -> int:
