@@ -105,7 +105,7 @@ def test_a_raising_cell_is_retried_then_recorded_while_the_rest_finish(cluster, 
     bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # GC-PFO and PFO cells raise
     ex = RayExecutor(retries=2, backoff=0.05)
     r = run_study(bad, tmp_path, only=ONLY, executor=ex, progress=False, report=False)
-    assert {v["spec"]["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo"}
+    assert {v["spec"]["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo", *pl.VARIANTS}
     assert all(v["attempts"] == 3 and "multiple of particles" in v["error"] for v in r["failed"].values())
     tb = next(iter(r["failed"].values()))["traceback"]
     assert 'File "' in tb and "in validate" in tb and "\x1b[" not in tb  # the remote traceback, plain

@@ -253,17 +253,17 @@ def test_the_ablation_runs_each_variants_own_ablation_and_w_o_p2_from_p():
 
 
 def test_the_report_lists_its_deviations_and_compares_with_the_committed_laptop_study(tmp_path):
-    from codescape.study import report as rp
+    from codescape.study import comparisons as rp
     from codescape.study.document import Doc
 
     sc, doc, summary = scale("paper-locomotion"), Doc(tmp_path), {}
-    rp._deviations(doc, sc, ("locomotion_84", "locomotion_155"), summary)
+    rp.deviations(doc, sc, ("locomotion_84", "locomotion_155"), summary)
     assert "efficiency_factor: 10 (paper scale: 1000)" in summary["deviations"]
     assert not any(d.startswith("budget") for d in summary["deviations"])  # B is the paper scale's
     laptop = json.loads(Path("docs/results/laptop/summary.json").read_text())["benchmark"]["locomotion_84"]
     sel = {("locomotion_84", "gc-pfo"): {"mean": -0.7, "seeds": [0, 1, 2, 3, 4], "hparams": {"sigma": 0.2}}}
     bench = {"locomotion_84": {"margin": {"next": "adam", "margin": 0.05}}}
-    rp._compare(doc, sc, ("locomotion_84",), bench, sel, {"locomotion_84": {"L_init": laptop["L_init"]}}, summary)
+    rp.compare(doc, sc, ("locomotion_84",), bench, sel, {"locomotion_84": {"L_init": laptop["L_init"]}}, summary)
     md = "".join(doc.md)
     assert summary["compared_with"] == "laptop" and "### Against the laptop scale" in md
     assert f"| locomotion_84 | GC-PFO | {laptop['selection']['gc-pfo']['mean']:.4g} (3 seeds) | -0.7 (5 seeds) |" in md
