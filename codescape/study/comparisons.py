@@ -52,12 +52,15 @@ def deviations(doc, sc, tasks, summary):
     summary["deviations"] = out
 
 
+def _committed(*parts: str) -> Path | None:
+    """``docs/results/<parts>`` of the checkout in use (the working directory's, else the package's), if it exists."""
+    return next((f for base in (Path.cwd(), Path(__file__).resolve().parents[2])
+                 if (f := base.joinpath("docs", "results", *parts)).exists()), None)
+
+
 def _committed_summary(name: str):
-    for base in (Path.cwd(), Path(__file__).resolve().parents[2]):
-        f = base / "docs" / "results" / name / "summary.json"
-        if f.exists():
-            return f, cio.load_json(f)
-    return None, None
+    f = _committed(name, "summary.json")
+    return (f, cio.load_json(f)) if f else (None, None)
 
 
 def compare(doc, sc, tasks, bench, sel, init, summary):
@@ -106,8 +109,7 @@ def held_out(doc, summary):
     """The variant on held-out seeds (``study/variant.py``), from the committed runs."""
     from . import variant
 
-    path = next((b / "docs" / "results" / "variant" / "held-out.jsonl" for b in (Path.cwd(), Path(__file__).resolve().parents[2])
-                 if (b / "docs" / "results" / "variant" / "held-out.jsonl").exists()), None)
+    path = _committed("variant", "held-out.jsonl")
     _, laptop = _committed_summary("laptop")
     if path is None or laptop is None:
         return

@@ -234,25 +234,19 @@ def write_report(root) -> Path:
         rows, gaps = [], {}
         if Li is not None and "gc-pfo" in by:
             imp_gc = float(np.mean(sm.improvement(Li, [r["result"]["best_loss"] for r in by["gc-pfo"]])))
-            for algo in pl.ABLATIONS:
-                if algo not in by:
-                    continue
-                L = [r["result"]["best_loss"] for r in by[algo]]
-                imp = float(np.mean(sm.improvement(Li, L)))
-                g = sm.gap(imp_gc, imp) if algo != "gc-pfo" else None
-                if g is not None:
-                    gaps[algo] = g
-                paper = PAPER["ablation_gap"].get(algo)
-                rows.append([NAMES[algo], f"{np.mean(L):.4g} ± {np.std(L):.2g}", pct(imp), pct(g) if g is not None else "—",
-                             f"{paper}%" if paper else "—"])
             kp = [r for r in recs if r["spec"]["algo"] == "gc-pfo-no-p2"
                   and r["spec"]["hparams"] == {**base_hp, **pl.NO_P2_FROM_P}]
-            if kp:
-                L = [r["result"]["best_loss"] for r in kp]
+            groups = [(algo, NAMES[algo], by[algo]) for algo in pl.ABLATIONS if algo in by]
+            groups += [("gc-pfo-no-p2-from-p", f"GC-PFO w/o P2, k from P = {sc.particles} (codescape)", kp)] if kp else []
+            for key, label, g_recs in groups:
+                L = [r["result"]["best_loss"] for r in g_recs]
                 imp = float(np.mean(sm.improvement(Li, L)))
-                gaps["gc-pfo-no-p2-from-p"] = sm.gap(imp_gc, imp)
-                rows.append([f"GC-PFO w/o P2, k from P = {sc.particles} (codescape)", f"{np.mean(L):.4g} ± {np.std(L):.2g}",
-                             pct(imp), pct(gaps["gc-pfo-no-p2-from-p"]), "—"])
+                g = sm.gap(imp_gc, imp) if key != "gc-pfo" else None
+                if g is not None:
+                    gaps[key] = g
+                paper = PAPER["ablation_gap"].get(key)
+                rows.append([label, f"{np.mean(L):.4g} ± {np.std(L):.2g}", pct(imp), pct(g) if g is not None else "—",
+                             f"{paper}%" if paper else "—"])
         doc.table(["variant", "confirmed best (mean ± std)", "improvement", "gap to GC-PFO (ours)", "gap (paper)"], rows)
         cmp.variant_ablation(doc, sc, recs, Li, base_hp, summary)
         fig, axes = panels(1)
