@@ -57,15 +57,15 @@ def test_ray_study_equals_in_process_cell_for_cell(cluster, reference, tmp_path)
 
 
 def test_a_whole_study_on_ray_without_shared_storage(cluster, reference, tmp_path):
-    """Every stage (benchmark, landscape, efficiency, the renders that read another cell's
-    best design) on workers that share nothing with the driver (``stream`` storage)."""
+    """Every stage (benchmark, landscape, efficiency, the renders and time-step checks that
+    read another cell's best design) on workers that share nothing with the driver (``stream`` storage)."""
     only = ["locomotion_84", "benchmark", "efficiency", "landscape", "designs"]
     r = run_study(TINY, tmp_path, only=only, executor=RayExecutor(storage="stream"), progress=False)
     assert not r["failed"] and json.loads((tmp_path / "failed.json").read_text()) == {}
     got = _numbers(r["cells"])
     assert {k: got[k] for k in reference} == reference  # the benchmark, cell for cell as in-process
     kinds = {rec["spec"]["kind"] for rec in r["cells"].values()}
-    assert kinds == {"optimize", "init", "landscape", "render"}
+    assert kinds == {"optimize", "init", "landscape", "render", "timestep"}
     render = next(rec for rec in r["cells"].values() if rec["spec"]["kind"] == "render")
     assert (tmp_path / "cells" / render["id"] / render["result"]["gif"]).stat().st_size > 0
     page = (tmp_path / "report.html").read_text()

@@ -126,6 +126,31 @@ def test_free_springs_conserve_energy(x64):
     assert not bool(state.diverged[0])
 
 
+def test_refined_keeps_the_span_of_time_and_the_damping_per_second():
+    assert tasks.refined("locomotion_84", 1, steps=100) == {"steps": 100, "dt": 0.004, "damping": 0.96}
+    r = tasks.refined("locomotion_155", 4, steps=100, **{"physics.dt": 0.002}, contact=False)
+    assert r["steps"] == 397 and r["dt"] == 0.0005 and r["contact"] is False and "physics.dt" not in r
+    assert (r["steps"] - 1) * r["dt"] == pytest.approx(99 * 0.002)
+    assert r["damping"] ** 4 == pytest.approx(0.96)  # four refined steps damp as one
+    assert tasks.refinable() == ["locomotion_155", "locomotion_84"]
+    for bad, says in ((("manipulation_216", 2), "tasks with one: locomotion_155, locomotion_84"),
+                      (("locomotion_84", 0), "a whole number >= 1"), (("locomotion_84", 1.5), "a whole number >= 1")):
+        with pytest.raises(ValueError, match=says):
+            tasks.refined(*bad)
+
+
+def test_a_refined_fall_converges_at_first_order(x64):
+    """Without contact the robot falls under gravity and damping; halving the step twice
+    should halve the error (semi-implicit Euler), which holds only if the damping per
+    second is kept."""
+    ys = []
+    for f in (1, 2, 4):
+        t = tasks.make("locomotion_84", **tasks.refined("locomotion_84", f, steps=200, contact=False))
+        ys.append(t.rollout(np.zeros(t.dim)).positions[-1][:, 1].mean())
+    d1, d2 = abs(ys[0] - ys[1]), abs(ys[1] - ys[2])
+    assert d1 < 0.01 and 0.4 * d1 < d2 < 0.6 * d1, (ys, d1, d2)
+
+
 def test_batch_equals_loop_and_vmap(rng):
     t = tasks.make("locomotion_84", steps=SHORT)
     X = jnp.asarray(rng.uniform(-1, 1, (5, t.dim)), jnp.float32)

@@ -304,12 +304,16 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
         assert list((out / "cells" / t / "render").rglob("best.gif")), t
     for heading in ("Deviations from the paper's protocol", "Headline", "codescape's own variant", "Why the literal algorithm loses here",
                     "GC-PFO+ (codescape)'s own ablation", "GC-PFO w/o P2, k from P", "Sample efficiency", "Exploration",
-                    "Ablation", "Landscape structure",
+                    "Ablation", "Landscape structure", "Time-step check",
                     "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration"):
         assert heading in md, heading
     s = json.loads((out / "summary.json").read_text())
     assert set(s["benchmark"]) == {"locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320"}
     assert set(s["patterns"]["locomotion_84"]) == {"raw", "unit", "clipped"}
+    # the time-step check: every algorithm's best design on the tasks with a refinement, at dt and dt / 2
+    assert set(s["timestep"]) == {"locomotion_84", "locomotion_155"}
+    assert all(set(v["losses"]) == {"1", "2"} for v in s["timestep"]["locomotion_84"].values())
+    assert set(s["timestep"]["locomotion_84"]) == set(s["benchmark"]["locomotion_84"]["improvement"])
     assert not json.loads((out / "failed.json").read_text())
     # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
     assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md

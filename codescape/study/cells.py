@@ -16,7 +16,9 @@ Kinds:
 * ``init``: ``L_init``, the mean float64 loss of designs drawn from the
   distribution every algorithm starts from (uniform in ``[-0.5, 0.5]^n``);
 * ``landscape``: :func:`~codescape.analysis.sample_regions`;
-* ``render``: a design as a GIF and a still.
+* ``render``: a design as a GIF and a still;
+* ``timestep``: a design's float64 loss at its task's time step and at smaller ones
+  (:func:`codescape.tasks.refined`).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from ..runs import normalise
 
 __all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "inputs", "KINDS"]
 
-KINDS = ("optimize", "init", "landscape", "render", "pack")
+KINDS = ("optimize", "init", "landscape", "render", "timestep", "pack")
 
 
 def _hp_text(hp: dict) -> str:
@@ -54,7 +56,8 @@ class Cell:
       keep: designs kept per iteration for the exploration figure (0: none).
       confirm_points: confirmation points of the run.
       extra: kind-specific settings (``landscape``: regions, samples;
-        ``init``: designs; ``render``: the design's source cell and frames).
+        ``init``: designs; ``render``: the design's source cell and frames;
+        ``timestep``: the design's source cell and the refinement factors).
     """
 
     kind: str
@@ -114,9 +117,9 @@ def cell_dir(root, cell: Cell) -> Path:
 
 def inputs(cell: Cell) -> list[str]:
     """Files of *other* cells that ``cell`` reads, relative to the study root (a
-    ``render`` cell reads its source cell's ``best.npz``): an executor whose workers
+    ``render`` or ``timestep`` cell reads its source cell's ``best.npz``): an executor whose workers
     do not share the study directory must send them along."""
-    return [str(cell.extra["design"])] if cell.kind == "render" else []
+    return [str(cell.extra["design"])] if cell.kind in ("render", "timestep") else []
 
 
 def is_done(root, cell: Cell) -> bool:
@@ -233,13 +236,25 @@ def _render(cell: Cell, d: Path, root: Path) -> dict:
             "source": cell.extra["design"]}
 
 
+def _timestep(cell: Cell, d: Path, root: Path) -> dict:
+    from .. import tasks
+
+    x = np.asarray(cio.load_npz(Path(root) / cell.extra["design"])["x"], np.float64)[None]
+    losses = {}
+    for f in [1, *cell.extra["factors"]]:
+        cfg = tasks.refined(cell.task, int(f), **cell.task_config)
+        losses[str(int(f))] = float(_make_task(cell.task, json.dumps(cfg, sort_keys=True)).confirm(x)[0])
+    return {"losses": losses, "source": cell.extra["design"]}
+
+
 def _pack(cell: Cell, d: Path, root: Path) -> dict:
     from .packing import run_pack
 
     return run_pack(cell, d, root)
 
 
-_RUN = {"optimize": _optimize, "init": _init, "landscape": _landscape, "render": _render, "pack": _pack}
+_RUN = {"optimize": _optimize, "init": _init, "landscape": _landscape, "render": _render, "timestep": _timestep,
+        "pack": _pack}
 
 
 def execute(root, cell: Cell) -> dict:

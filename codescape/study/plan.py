@@ -3,8 +3,8 @@
 Stage 1 needs nothing: the benchmark grid (which on the exploration task also
 keeps the designs it evaluated), the ablation, the landscape, the GC-PFO / PFO
 readings and ``L_init`` per task. Stage 2 needs the benchmark's selected
-hyperparameters: the sample-efficiency runs and CMA-ES / GA under each bound
-handling. Stage 3 renders each task's best confirmed design.
+hyperparameters: the time-step check of the selected settings' best designs, the
+sample-efficiency runs and CMA-ES / GA under each bound handling. Stage 3 renders each task's best confirmed design.
 
 Every run of every part uses the scale's seeds and sizes (:mod:`.scales`);
 the paper's protocol is in the docstrings of the functions below.
@@ -18,6 +18,7 @@ from .cells import Cell
 from .scales import PARTS, READINGS, TASKS, Scale
 
 __all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_cells", "benchmark", "extensions",
+           "timestep_cells",
            "BASELINES", "VARIANTS", "ALGORITHMS", "TUNED"]
 
 #: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
@@ -301,8 +302,34 @@ def bounds_cells(scale: Scale, task: str, sel: Selection) -> list[Cell]:
     return out
 
 
+def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
+    """The time-step check (codescape, beyond the paper): every algorithm's confirmed best
+    design of each seed at its selected setting, re-evaluated in float64 at each of
+    ``scale.timestep_factors`` (a time step that many times smaller, the same span of time),
+    on the tasks with a refinement (:func:`codescape.tasks.refinable`)."""
+    from .. import tasks as tk
+
+    if not scale.timestep_factors:
+        return []
+    out = []
+    for t in (t for t in tasks if t in tk.refinable()):
+        keep = scale.exploration_keep if t == scale.exploration_task else 0
+        for algo in ALGORITHMS:
+            best = sel.get(t, algo)
+            if best is None:
+                continue
+            for s in scale.seeds:
+                src = _run(scale, t, algo, best["hparams"], s, population=best["population"], keep=keep)
+                out.append(Cell("timestep", t, dict(scale.tasks[t]), seed=int(s),
+                                extra={"design": f"cells/{src.id}/best.npz",
+                                       "factors": [int(f) for f in scale.timestep_factors]}))
+    return out
+
+
 def stage2(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
     cells = []
+    if "benchmark" in parts:
+        cells += timestep_cells(scale, tasks, sel)
     if "efficiency" in parts:
         cells += efficiency_cells(scale, tasks, sel)
     if "readings" in parts:

@@ -28,7 +28,7 @@ from .cells import cell_dir, is_done, load
 from .document import (NAMES, PAPER, Doc, best_config_records, curves, machine, panels, pct, plot_curves, population,
                        records, rows_of, save)
 from .scales import Scale
-from .sections import landscape, readings, tsne
+from .sections import landscape, readings, timestep, tsne
 
 __all__ = ["write_report", "PAPER"]
 
@@ -162,6 +162,7 @@ def write_report(root) -> Path:
         for t in tasks:
             if t in init:
                 doc.p(f"{t}: L_init = {init[t]['L_init']:.4g} (nominal design: {init[t]['nominal_loss']:.4g}).")
+        timestep(doc, root, sc, tasks, rows_all, summary)
     summary["benchmark"] = bench
 
     # ---------------------------------------------------------------- efficiency
@@ -276,14 +277,17 @@ def write_report(root) -> Path:
         doc.h(2, "Best co-designs (paper: Results)")
         from .runner import best_designs
 
+        checked = {load(root, c)["result"]["source"]: load(root, c)["result"]["losses"]
+                   for c in pl.timestep_cells(sc, tasks, pl.Selection(rows_all)) if is_done(root, c)}
         for c in pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks)):
             if not is_done(root, c):
                 continue
             r = load(root, c)["result"]
             d = cell_dir(root, c)
             src = r["source"].split("/")
+            refined = "".join(f", at dt / {f}: {v:.4g}" for f, v in checked.get(r["source"], {}).items() if f != "1")
             doc.figure(d / r["png"], f"{c.task}: the best confirmed design of the benchmark ({src[2]}, {src[-2]}), "
-                                     f"loss {r['loss']:.4g}")
+                                     f"loss {r['loss']:.4g}" + (f" (time-step check{refined})" if refined else ""))
             doc.figure(d / r["gif"], f"{c.task}: the same design moving")
 
     # ---------------------------------------------------------------- failures, configuration
@@ -369,7 +373,7 @@ def _time_table(doc, root, sc, parts, tasks, summary):
     runs += [c for t in tasks for c in pl.benchmark(sc, t, root) if c.id not in {r.id for r in runs}]
     groups = {"runs (benchmark, ablation, readings)": runs,
               "landscape": [c for c in pl.stage1(sc, parts, tasks) if c.kind == "landscape"],
-              "efficiency and bounds": pl.stage2(sc, parts, tasks, sel),
+              "time-step check, efficiency and bounds": pl.stage2(sc, parts, tasks, sel),
               "L_init and renderings": [c for c in pl.stage1(sc, parts, tasks) if c.kind == "init"]
               + pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))}
     rows, out = [], {}

@@ -60,6 +60,11 @@ class Scale:
       init_designs: designs drawn from the common initial distribution to
         estimate ``L_init`` (their mean float64 loss).
       render_frames: frames of each best design's GIF.
+      timestep_factors: the time-step check (codescape, not the paper's): each
+        algorithm's best design per seed at its selected setting re-evaluated in
+        float64 with a ``factor`` times smaller time step over the same span of time
+        (:func:`codescape.tasks.refined`), on the tasks that have a refinement;
+        empty: no check.
       slice_grid: points per side of the landscape slices.
     """
 
@@ -88,6 +93,7 @@ class Scale:
     init_designs: int = 32
     render_frames: int = 120
     slice_grid: int = 25
+    timestep_factors: tuple = (2, 4)
 
     def record(self) -> dict:
         return dataclasses.asdict(self)
@@ -156,6 +162,7 @@ SMOKE = Scale(
     init_designs=4,
     render_frames=8,
     slice_grid=4,  # 16 points: the same batch shape as the populations
+    timestep_factors=(2,),
 )
 
 #: the paper's protocol at the paper's sizes on the two locomotion tasks (the study that runs on

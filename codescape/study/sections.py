@@ -287,3 +287,43 @@ def _chaos(rs, tail) -> str:
         out += f"; {rt:+.2f}, {rq:+.2f}"
     return out
 
+
+
+def timestep(doc, root, sc, tasks, rows_all, summary):
+    """The time-step check (``plan.timestep_cells``): each algorithm's best designs at its
+    selected setting, their float64 loss at the task's time step and at smaller ones."""
+    sel = pl.Selection(rows_all)
+    got: dict = {}
+    for c in pl.timestep_cells(sc, tasks, sel):
+        if is_done(root, c):
+            algo = c.extra["design"].split("/")[2]
+            got.setdefault(c.task, {}).setdefault(algo, []).append(load(root, c)["result"]["losses"])
+    if not got:
+        return
+    factors = ["1", *(str(int(f)) for f in sc.timestep_factors)]
+    doc.h(3, "Time-step check (codescape; not in the paper)")
+    doc.p("Each algorithm's confirmed best design of every seed, at its selected setting, evaluated again alone in "
+          "float64 with the time step divided by f over the same span of time: (T - 1) f + 1 positions and the "
+          "damping per step raised to 1/f, so the same damping per second (codescape.tasks.refined). The benchmark "
+          "is the paper's model at its time step (f = 1); a loss that moves when the step shrinks owes that part to "
+          "the time discretisation, not to the robot. Where a gait is chaotic the refined losses need not settle "
+          "either, so the columns are each one sample. The last column ranks the algorithms by the mean at the "
+          "smallest step.")
+    rows, out = [], {}
+    for t in tasks:
+        means = {a: {f: float(np.mean([r[f] for r in rs])) for f in factors} for a, rs in got.get(t, {}).items()}
+        if not means:
+            continue
+        last = factors[-1]
+        rank = {a: i + 1 for i, a in enumerate(sorted(means, key=lambda a: means[a][last]))}
+        for algo in pl.ALGORITHMS:
+            if algo not in means:
+                continue
+            rs = got[t][algo]
+            moved = max(abs(r[last] - r["1"]) for r in rs)
+            cols = [f"{means[algo][f]:.4g} ± {np.std([r[f] for r in rs]):.2g}" for f in factors]
+            rows.append([t, NAMES[algo], *cols, f"{moved:.3g}", f"{rank[algo]} of {len(rank)}"])
+            out.setdefault(t, {})[algo] = {"losses": {f: [r[f] for r in rs] for f in factors}, "rank": rank[algo]}
+    doc.table(["task", "algorithm", *(f"dt / {f}" if f != "1" else "dt (the benchmark)" for f in factors),
+               f"largest |change| to dt / {factors[-1]}", f"rank at dt / {factors[-1]}"], rows)
+    summary["timestep"] = out

@@ -1,6 +1,7 @@
 """Co-design tasks: design spaces, the task interface, the registry, the four paper tasks."""
 
-from .base import Task, TaskInfo, config_class, config_keys, confirm, custom, from_record, make, names, register
+from .base import (Task, TaskInfo, config_class, config_keys, confirm, custom, from_record, make, names, refinable, refined,
+                   register)
 from .locomotion import LocomotionConfig, LocomotionRollout, LocomotionTask, lattice_robot, locomotion_design_space
 from .manipulation import ManipulationConfig, ManipulationRollout, ManipulationTask
 from .space import DesignSpace
@@ -17,6 +18,8 @@ __all__ = [
     "register",
     "config_keys",
     "config_class",
+    "refined",
+    "refinable",
     "LocomotionConfig",
     "LocomotionTask",
     "LocomotionRollout",

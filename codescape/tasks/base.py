@@ -22,7 +22,8 @@ from .. import config as ccfg
 from ..devices import BatchedFn
 from .space import DesignSpace
 
-__all__ = ["Task", "TaskInfo", "confirm", "custom", "register", "make", "from_record", "names", "config_keys", "config_class"]
+__all__ = ["Task", "TaskInfo", "confirm", "custom", "register", "make", "from_record", "names", "config_keys", "config_class",
+           "refined", "refinable"]
 
 
 @dataclass(frozen=True)
@@ -311,6 +312,33 @@ def make(name: str, **config) -> Task:
     """
     factory, cls = _get(name)
     return factory(ccfg.build(cls, config, what=f"task {name!r}"))
+
+
+def refinable() -> list[str]:
+    """The registered tasks that :func:`refined` can refine (their configuration has ``refined``)."""
+    return [n for n in names() if callable(getattr(config_class(n), "refined", None))]
+
+
+def refined(name: str, factor: int, **config) -> dict:
+    """The configuration overrides of task ``name`` (configured by ``config``) at a ``factor``
+    times smaller time step over the same span of time, for ``make(name, **refined(...))``.
+
+    A check of the discretisation, not a new task: a design whose loss moves much between
+    ``factor`` 1, 2 and 4 exploits the time step. The configuration's ``refined(factor)``
+    says what changes (locomotion: ``dt``, ``steps`` and the per-step ``damping``).
+
+    Raises:
+      ValueError: for a task without a refinement (the message names those with one) or a
+        factor that is not a whole number >= 1.
+    """
+    cls = config_class(name)
+    if not callable(getattr(cls, "refined", None)):
+        raise ValueError(f"task {name!r} has no time-step refinement; tasks with one: {', '.join(refinable())}")
+    if isinstance(factor, bool) or int(factor) != factor or factor < 1:
+        raise ValueError(f"the refinement factor must be a whole number >= 1, got {factor!r}")
+    new = ccfg.build(cls, config, what=f"task {name!r}").refined(int(factor))
+    kept = {k: v for k, v in config.items() if k.rsplit(".", 1)[-1] not in new}
+    return {**kept, **new}
 
 
 def from_record(name: str, config: dict | None) -> Task:

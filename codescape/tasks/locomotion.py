@@ -154,6 +154,13 @@ class LocomotionConfig:
         if self.checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be >= 1, got {self.checkpoint_every}")
 
+    def refined(self, factor: int) -> dict:
+        """The overrides that simulate the same robot over the same span of time with a
+        ``factor`` times smaller time step: ``dt / factor``, ``(steps - 1) factor + 1``
+        positions and ``damping ** (1 / factor)`` per step (the same damping per second)."""
+        return {"steps": (self.steps - 1) * factor + 1, "dt": self.physics.dt / factor,
+                "damping": self.physics.damping ** (1.0 / factor)}
+
 
 @dataclass(frozen=True)
 class LocomotionRollout:
