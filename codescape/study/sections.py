@@ -326,4 +326,10 @@ def timestep(doc, root, sc, tasks, rows_all, summary):
             out.setdefault(t, {})[algo] = {"losses": {f: [r[f] for r in rs] for f in factors}, "rank": rank[algo]}
     doc.table(["task", "algorithm", *(f"dt / {f}" if f != "1" else "dt (the benchmark)" for f in factors),
                f"largest |change| to dt / {factors[-1]}", f"rank at dt / {factors[-1]}"], rows)
+    lines = []
+    for t, by in out.items():
+        at = {f: min(by, key=lambda a: np.mean(by[a]["losses"][f])) for f in ("1", factors[-1])}
+        lines.append(f"{t}: best at dt {NAMES[at['1']]}, at dt / {factors[-1]} {NAMES[at[factors[-1]]]}"
+                     + (f"; GC-PFO ranks {by['gc-pfo']['rank']} of {len(by)} there" if "gc-pfo" in by else ""))
+    doc.p("By mean loss: " + "; ".join(lines) + ".")
     summary["timestep"] = out
