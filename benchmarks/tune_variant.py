@@ -37,6 +37,7 @@ from codescape import tasks
 from codescape.study.plan import VARIANTS
 from codescape.study.scales import LAPTOP, TASKS
 from codescape.study.sections import WHY
+from codescape.study.summarise import improvement, margin
 from codescape.study.variant import held_out
 
 TUNING_SEEDS = (0, 1, 2, 3, 4)
@@ -117,15 +118,15 @@ def table(records: list[dict], tuned: dict, phase: str):
         budgets = sorted({b for _, b in by})
         for B in budgets:
             names = [n for n, b in by if b == B]
-            imp = {n: np.mean([(L0 - r["loss"]) / abs(L0) for r in by[(n, B)]]) for n in names}
+            imp = {n: float(np.mean(improvement(L0, [r["loss"] for r in by[(n, B)]]))) for n in names}
             for n in sorted(names, key=lambda n: -imp[n]):
                 others = [imp[m] for m in names if m != n]
                 best = max(others) if others else float("nan")
                 L = np.array([r["loss"] for r in by[(n, B)]])
                 seeds = sorted(r["seed"] for r in by[(n, B)])
-                margin = (imp[n] - best) / abs(best) if others else float("nan")
+                m = margin(imp[n], best) if others else float("nan")
                 print(f"  B={B:6d} {n:16s} {L.mean():+.4f} ({L.std():.3f})  imp {imp[n]:+.3f}  "
-                      f"margin over the best other {margin:+7.1%}, over {ref} {(imp[n] - ref_imp) / abs(ref_imp):+7.1%}"
+                      f"margin over the best other {m:+7.1%}, over {ref} {margin(imp[n], ref_imp):+7.1%}"
                       f"  seeds {seeds}")
 
 
@@ -159,8 +160,8 @@ def reference(tuned: dict, task: str) -> tuple[str, float]:
     """The laptop benchmark's best tuned baseline on ``task`` (SGD, Adam, CMA-ES, GA) and its improvement."""
     L0 = l_init(tuned, task)
     sel = {k: v for k, v in tuned["benchmark"][task]["selection"].items() if k not in ("gc-pfo", "pfo")}
-    ref = max(sel, key=lambda k: (L0 - sel[k]["mean"]) / abs(L0))
-    return ref, (L0 - sel[ref]["mean"]) / abs(L0)
+    ref = max(sel, key=lambda k: improvement(L0, sel[k]["mean"]))
+    return ref, float(improvement(L0, sel[ref]["mean"]))
 
 
 def selection(records: list[dict], tuned: dict, seeds=TUNING_SEEDS):
@@ -178,8 +179,7 @@ def selection(records: list[dict], tuned: dict, seeds=TUNING_SEEDS):
         for t in TASKS:
             ref, ref_imp = reference(tuned, t)
             L0 = l_init(tuned, t)
-            imp = np.mean([(L0 - by[t][s]) / abs(L0) for s in seeds])
-            m[t] = (imp - ref_imp) / abs(ref_imp)
+            m[t] = margin(float(np.mean(improvement(L0, [by[t][s] for s in seeds]))), ref_imp)
         rows.append((float(np.mean(list(m.values()))), name, m))
     print("\nselection (candidates complete on every task and tuning seed; margin over each task's best tuned "
           "baseline):" if rows else "\nselection: no candidate is complete on every task and tuning seed yet")

@@ -21,10 +21,11 @@ import subprocess
 from pathlib import Path
 
 from .. import io as cio
+from .plan import ABLATIONS, VARIANTS
 
 __all__ = ["compact_files", "import_cells", "export_cell", "export_report", "commit"]
 
-_GC_FAMILY = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+")
+_GC_FAMILY = (*ABLATIONS, *VARIANTS)
 
 
 def compact_files(cell_dir: Path, spec: dict, first_seed: int) -> list[Path]:
