@@ -314,6 +314,9 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     assert set(s["timestep"]) == {"locomotion_84", "locomotion_155"}
     assert all(set(v["losses"]) == {"1", "2"} for v in s["timestep"]["locomotion_84"].values())
     assert set(s["timestep"]["locomotion_84"]) == set(s["benchmark"]["locomotion_84"]["improvement"])
+    at_dt = s["timestep"]["locomotion_84"]["gc-pfo"]["margin"]["1"]  # at the task's own step: the headline's margin
+    assert at_dt["margin"] == pytest.approx(s["benchmark"]["locomotion_84"]["margin"]["margin"], rel=1e-9)
+    assert not s["timestep_recorded_differs"]  # one process, one program: every design re-evaluates to its record
     assert not json.loads((out / "failed.json").read_text())
     # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
     assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md

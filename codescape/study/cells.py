@@ -57,7 +57,8 @@ class Cell:
       confirm_points: confirmation points of the run.
       extra: kind-specific settings (``landscape``: regions, samples;
         ``init``: designs; ``render``: the design's source cell and frames;
-        ``timestep``: the design's source cell and the refinement factors).
+        ``timestep``: the design's source cell, or ``init`` (the number of initial
+        designs), and the refinement factors).
     """
 
     kind: str
@@ -119,7 +120,7 @@ def inputs(cell: Cell) -> list[str]:
     """Files of *other* cells that ``cell`` reads, relative to the study root (a
     ``render`` or ``timestep`` cell reads its source cell's ``best.npz``): an executor whose workers
     do not share the study directory must send them along."""
-    return [str(cell.extra["design"])] if cell.kind in ("render", "timestep") else []
+    return [str(cell.extra["design"])] if cell.kind in ("render", "timestep") and "design" in cell.extra else []
 
 
 def is_done(root, cell: Cell) -> bool:
@@ -199,16 +200,24 @@ def _save_explored(path: Path, kept: dict):
                  iteration=np.concatenate([np.full(len(kept[i][1]), i) for i in its]))
 
 
-def _init(cell: Cell, d: Path, root: Path) -> dict:
+def init_designs(seed: int, n: int, dim: int) -> np.ndarray:
+    """``n`` designs from the distribution every algorithm starts from, uniform in ``[-0.5, 0.5]^dim``."""
     import jax
 
+    return np.asarray(jax.random.uniform(jax.random.PRNGKey(seed), (n, dim), minval=-0.5, maxval=0.5))
+
+
+def _finite_mean(L) -> float:
+    finite = np.asarray(L)[np.isfinite(L)]
+    return float(finite.mean()) if finite.size else float("nan")
+
+
+def _init(cell: Cell, d: Path, root: Path) -> dict:
     task = task_of(cell)
-    n = int(cell.extra["designs"])
-    X = np.asarray(jax.random.uniform(jax.random.PRNGKey(cell.seed), (n, task.dim), minval=-0.5, maxval=0.5))
+    X = init_designs(cell.seed, int(cell.extra["designs"]), task.dim)
     L = task.confirm(X)
     cio.save_npz(d / "init.npz", X=X, loss=L)
-    finite = L[np.isfinite(L)]
-    return {"L_init": float(finite.mean()) if finite.size else float("nan"), "losses": L.tolist(),
+    return {"L_init": _finite_mean(L), "losses": L.tolist(),
             "nominal_loss": float(task.confirm(np.zeros((1, task.dim)))[0])}
 
 
@@ -237,14 +246,20 @@ def _render(cell: Cell, d: Path, root: Path) -> dict:
 
 
 def _timestep(cell: Cell, d: Path, root: Path) -> dict:
+    """One design (``extra["design"]``) at each factor, or with ``extra["init"]`` the mean
+    loss (``L_init``) of the :func:`_init` cell's designs at each factor."""
     from .. import tasks
 
-    x = np.asarray(cio.load_npz(Path(root) / cell.extra["design"])["x"], np.float64)[None]
+    if "init" in cell.extra:
+        X = init_designs(cell.seed, int(cell.extra["init"]), task_of(cell).dim)
+    else:
+        X = np.asarray(cio.load_npz(Path(root) / cell.extra["design"])["x"], np.float64)[None]
     losses = {}
     for f in [1, *cell.extra["factors"]]:
         cfg = tasks.refined(cell.task, int(f), **cell.task_config)
-        losses[str(int(f))] = float(_make_task(cell.task, json.dumps(cfg, sort_keys=True)).confirm(x)[0])
-    return {"losses": losses, "source": cell.extra["design"]}
+        L = _make_task(cell.task, json.dumps(cfg, sort_keys=True)).confirm(X)
+        losses[str(int(f))] = _finite_mean(L) if "init" in cell.extra else float(L[0])
+    return {"losses": losses, "source": cell.extra.get("design", "init")}
 
 
 def _pack(cell: Cell, d: Path, root: Path) -> dict:

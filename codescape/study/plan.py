@@ -306,13 +306,17 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     """The time-step check (codescape, beyond the paper): every algorithm's confirmed best
     design of each seed at its selected setting, re-evaluated in float64 at each of
     ``scale.timestep_factors`` (a time step that many times smaller, the same span of time),
-    on the tasks with a refinement (:func:`codescape.tasks.refinable`)."""
+    on the tasks with a refinement (:func:`codescape.tasks.refinable`); and ``L_init`` there,
+    from the designs of :func:`init_cells`, so that improvements and margins can be taken at
+    each time step."""
     from .. import tasks as tk
 
     if not scale.timestep_factors:
         return []
     out = []
+    factors = [int(f) for f in scale.timestep_factors]
     for t in (t for t in tasks if t in tk.refinable()):
+        out.append(Cell("timestep", t, dict(scale.tasks[t]), extra={"init": scale.init_designs, "factors": factors}))
         keep = scale.exploration_keep if t == scale.exploration_task else 0
         for algo in ALGORITHMS:
             best = sel.get(t, algo)
@@ -321,8 +325,7 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
             for s in scale.seeds:
                 src = _run(scale, t, algo, best["hparams"], s, population=best["population"], keep=keep)
                 out.append(Cell("timestep", t, dict(scale.tasks[t]), seed=int(s),
-                                extra={"design": f"cells/{src.id}/best.npz",
-                                       "factors": [int(f) for f in scale.timestep_factors]}))
+                                extra={"design": f"cells/{src.id}/best.npz", "factors": factors}))
     return out
 
 

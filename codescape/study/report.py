@@ -137,7 +137,9 @@ def write_report(root) -> Path:
                   + ("GC-PFO is not the best algorithm on every task here; the table says where. " if min(ms) < 0 else
                      "GC-PFO leads on every task run. ")
                   + f"Caveats: the {sc.name} scale ({iters} of GC-PFO per run); {len(sc.seeds)} seed{'s' if len(sc.seeds) != 1 else ''}; {n_edge} of "
-                  f"{n_tuned} tuned baseline selections sit on an edge of their grid after its extension.")
+                  f"{n_tuned} tuned baseline selections sit on an edge of their grid after its extension"
+                  + ("; every loss is the paper's model at its time step, and the time-step check below says how much "
+                     "of it the step gives." if sc.timestep_factors else "."))
         summary["selections_on_an_edge"] = {"edge": n_edge, "tuned": n_tuned}
         cmp.compare(doc, sc, tasks, bench, sel, init, summary)
         if variant_rows:

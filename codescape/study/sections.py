@@ -11,7 +11,8 @@ from .. import io as cio
 from . import plan as pl
 from . import summarise as sm
 from .cells import cell_dir, is_done, load
-from .document import COLOURS, NAMES, PAPER, best_config_records, panels, plt_, population, records, rows_of, save
+from .document import (COLOURS, NAMES, PAPER, best_config_records, panels, pct, plt_, population, records, rows_of,
+                       save)
 from .scales import READINGS, TASKS
 
 def tsne(root, sc, sel, figs):
@@ -294,10 +295,19 @@ def timestep(doc, root, sc, tasks, rows_all, summary):
     selected setting, their float64 loss at the task's time step and at smaller ones."""
     sel = pl.Selection(rows_all)
     got: dict = {}
+    init: dict = {}
+    differs: list = []  # designs whose loss at dt now differs from the one their cell recorded
     for c in pl.timestep_cells(sc, tasks, sel):
-        if is_done(root, c):
-            algo = c.extra["design"].split("/")[2]
-            got.setdefault(c.task, {}).setdefault(algo, []).append(load(root, c)["result"]["losses"])
+        if not is_done(root, c):
+            continue
+        losses = load(root, c)["result"]["losses"]
+        if "init" in c.extra:
+            init[c.task] = losses
+            continue
+        got.setdefault(c.task, {}).setdefault(c.extra["design"].split("/")[2], []).append(losses)
+        recorded = cio.load_json(root / Path(c.extra["design"]).parent / "cell.json")["result"]["best_loss"]
+        if abs(recorded - losses["1"]) > 1e-9:
+            differs.append((abs(recorded - losses["1"]), str(Path(c.extra["design"]).parent), recorded, losses["1"]))
     if not got:
         return
     factors = ["1", *(str(int(f)) for f in sc.timestep_factors)]
@@ -332,4 +342,31 @@ def timestep(doc, root, sc, tasks, rows_all, summary):
         lines.append(f"{t}: best at dt {NAMES[at['1']]}, at dt / {factors[-1]} {NAMES[at[factors[-1]]]}"
                      + (f"; GC-PFO ranks {by['gc-pfo']['rank']} of {len(by)} there" if "gc-pfo" in by else ""))
     doc.p("By mean loss: " + "; ".join(lines) + ".")
+    n = sum(len(v) for by in got.values() for v in by.values())
+    if differs:
+        big = max(differs)
+        doc.p(f"The dt column evaluates each design again with the code of this check. For {len(differs)} of {n} designs "
+              f"it differs from the confirmed best its run recorded by more than 1e-9; the largest is {big[0]:.3g} "
+              f"({big[1]}: {big[2]:.6g} recorded, {big[3]:.6g} now). The benchmark tables keep the recorded values. "
+              "Both are float64 evaluations of the same design: a chaotic gait turns a last-bit difference between two "
+              "compiled programs into a different loss.")
+    summary["timestep_recorded_differs"] = [{"cell": m[1], "recorded": m[2], "now": m[3]} for m in sorted(differs)[::-1]]
+    rows = []
+    for t, by in out.items():
+        if t not in init or "gc-pfo" not in by:
+            continue
+        for f in factors:
+            imp = {a: float(np.mean(sm.improvement(init[t][f], v["losses"][f]))) for a, v in by.items()}
+            base = {a: v for a, v in imp.items() if a in pl.BASELINES}
+            if not base:
+                continue
+            nxt = max(base, key=base.get)
+            m = sm.margin(imp["gc-pfo"], base[nxt])
+            out[t]["gc-pfo"].setdefault("margin", {})[f] = {"next": nxt, "margin": m, "L_init": init[t][f]}
+            rows.append([t, "dt" if f == "1" else f"dt / {f}", f"{init[t][f]:.4g}", pct(imp["gc-pfo"]),
+                         f"{NAMES[nxt]} {pct(base[nxt])}", pct(m)])
+    if rows:
+        doc.p("The headline's margin with every loss at the same time step, L_init included (the mean loss of the "
+              "benchmark's initial designs at that step):")
+        doc.table(["task", "time step", "L_init", "GC-PFO improvement", "next best (improvement)", "margin"], rows)
     summary["timestep"] = out
