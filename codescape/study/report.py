@@ -158,7 +158,8 @@ def write_report(root) -> Path:
               f"{sc.grid_extensions} value{'s' if sc.grid_extensions != 1 else ''} beyond the grid's end had been run. "
               + ("Every extension:" if ext else "None was needed."))
         if ext:
-            doc.table(["task", "algorithm", "hyperparameter", "values added", "selected", "still on an edge"], ext)
+            doc.table(["task", "algorithm", "hyperparameter", "values added", "not finished yet", "selected",
+                       "still on an edge"], ext)
         doc.figure(path, "Confirmed best loss vs evaluations, each algorithm at its best hyperparameters: mean over "
                          f"seeds, band min-max ({sc.name} scale).")
         for t in tasks:
@@ -328,13 +329,19 @@ def _tuplify(sc: Scale) -> Scale:
     return dataclasses.replace(sc, evo_populations=ev)
 
 
-def _grid(sc, root, task, algo, population) -> tuple[str, list[float], list[float]]:
+def _grid(sc, root, task, algo, population, pending: bool = False) -> tuple[str, list[float], list[float]]:
     """``(hyperparameter, the scale's grid, the values run past it)`` of a tuned baseline at
-    one population."""
+    one population; a value counts as run once every seed of it has finished (``pending``:
+    the values planned past the grid that have not)."""
     key = pl.TUNED[algo]
-    cells = [c for c in pl.benchmark(sc, task, root) if c.algo == algo and set(c.hparams) == {key}]
+    cells = [c for c in pl.benchmark(sc, task, root) if c.algo == algo and set(c.hparams) == {key}
+             and c.population == population]
     base = sorted({float(c.hparams[key]) for c in pl.benchmark_cells(sc, task) if c.algo == algo})
-    ran = sorted({float(c.hparams[key]) for c in cells if c.population == population})
+    done = {}
+    for c in cells:
+        v = float(c.hparams[key])
+        done[v] = done.get(v, True) and is_done(root, c)
+    ran = sorted(v for v, ok in done.items() if ok != pending)
     return key, base, [v for v in ran if v not in base]
 
 
@@ -359,10 +366,13 @@ def _extension_rows(sc, root, tasks, sel) -> list[list]:
             if best is None:
                 continue
             key, base, ext = _grid(sc, root, t, algo, best["population"])
-            if ext:
+            waiting = _grid(sc, root, t, algo, best["population"], pending=True)[2]
+            if ext or waiting:
                 edge = _grid_edge(sc, root, t, algo, best)
-                rows.append([t, NAMES[algo], key, ", ".join(f"{v:.3g}" for v in ext), f"{best['hparams'][key]:.3g}",
-                             f"yes: the limit ({sc.grid_extensions} beyond the grid) was reached" if edge else "no"])
+                still = (f"yes: the limit ({sc.grid_extensions} beyond the grid) was reached" if edge and not waiting
+                         else "yes: its extension has not finished" if edge else "no")
+                rows.append([t, NAMES[algo], key, ", ".join(f"{v:.3g}" for v in ext) or "—",
+                             ", ".join(f"{v:.3g}" for v in waiting) or "—", f"{best['hparams'][key]:.3g}", still])
     return rows
 
 
