@@ -146,12 +146,27 @@ def load_design(path, dim: int | None = None) -> np.ndarray:
     return x
 
 
+@functools.lru_cache(maxsize=1)
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; else ``platform.processor()``). XLA compiles
+    for the CPU it runs on, so two models can round a float64 program differently."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def versions() -> dict[str, str]:
     """Versions of Python, the platform and the numerical stack (from the installed
-    distributions' metadata), and the git commit of the codescape source, for run records."""
+    distributions' metadata), the CPU model, and the git commit of the codescape source,
+    for run records."""
     from importlib import metadata
 
-    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    out = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": cpu_model()}
     for dist in ("codescape", "jax", "jaxlib", "optax", "evosax", "numpy"):
         try:
             out[dist] = metadata.version(dist)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import io as cio
 from . import plan as pl
 from . import summarise as sm
 from .cells import is_done, load
@@ -174,4 +175,4 @@ def population(sc, task: str) -> int:
 
 
 def machine() -> str:
-    return f"{platform.machine()}, {os.cpu_count()} CPU cores, {platform.platform()}"
+    return f"{cio.cpu_model()}, {platform.machine()}, {os.cpu_count()} CPU cores, {platform.platform()}"
