@@ -53,7 +53,9 @@ def test_ray_study_equals_in_process_cell_for_cell(cluster, reference, tmp_path)
     assert _numbers(r["cells"]) == reference
     for k in reference:  # every file the run directory holds is in the study directory
         d = tmp_path / "cells" / k
-        assert (d / "cell.json").exists() and (d / "history.csv").exists() or (d / "init.npz").exists()
+        assert (d / "cell.json").exists()
+        if "/timestep/" not in k:  # a time-step check writes only its record
+            assert (d / "history.csv").exists() or (d / "init.npz").exists(), k
 
 
 def test_a_whole_study_on_ray_without_shared_storage(cluster, reference, tmp_path):
