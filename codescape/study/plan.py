@@ -4,7 +4,8 @@ Stage 1 needs nothing: the benchmark grid (which on the exploration task also
 keeps the designs it evaluated), the ablation, the landscape, the GC-PFO / PFO
 readings and ``L_init`` per task. Stage 2 needs the benchmark's selected
 hyperparameters: the time-step check of the selected settings' best designs, the
-sample-efficiency runs and CMA-ES / GA under each bound handling. Stage 3 renders each task's best confirmed design.
+sample-efficiency runs and CMA-ES / GA under each bound handling. Stage 3 renders
+each task's best confirmed design.
 
 Every run of every part uses the scale's seeds and sizes (:mod:`.scales`);
 the paper's protocol is in the docstrings of the functions below.

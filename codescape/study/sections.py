@@ -289,7 +289,6 @@ def _chaos(rs, tail) -> str:
     return out
 
 
-
 def timestep(doc, root, sc, tasks, rows_all, summary):
     """The time-step check (``plan.timestep_cells``): each algorithm's best designs at its
     selected setting, their float64 loss at the task's time step and at smaller ones."""
