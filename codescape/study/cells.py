@@ -250,15 +250,18 @@ def _timestep(cell: Cell, d: Path, root: Path) -> dict:
     loss (``L_init``) of the :func:`_init` cell's designs at each factor."""
     from .. import tasks
 
-    if "init" in cell.extra:
-        X = init_designs(cell.seed, int(cell.extra["init"]), task_of(cell).dim)
+    init, task = "init" in cell.extra, task_of(cell)
+    if init:
+        X = init_designs(cell.seed, int(cell.extra["init"]), task.dim)
     else:
         X = np.asarray(cio.load_npz(Path(root) / cell.extra["design"])["x"], np.float64)[None]
     losses = {}
     for f in [1, *cell.extra["factors"]]:
-        cfg = tasks.refined(cell.task, int(f), **cell.task_config)
-        L = _make_task(cell.task, json.dumps(cfg, sort_keys=True)).confirm(X)
-        losses[str(int(f))] = _finite_mean(L) if "init" in cell.extra else float(L[0])
+        # factor 1 is the cell's own task, whose confirmation program the study has compiled already
+        fine = task if f == 1 else _make_task(cell.task, json.dumps(tasks.refined(cell.task, int(f), **cell.task_config),
+                                                                    sort_keys=True))
+        L = fine.confirm(X)
+        losses[str(int(f))] = _finite_mean(L) if init else float(L[0])
     return {"losses": losses, "source": cell.extra.get("design", "init")}
 
 
