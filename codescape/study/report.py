@@ -280,8 +280,8 @@ def write_report(root) -> Path:
         doc.h(2, "Best co-designs (paper: Results)")
         from .runner import best_designs
 
-        checked = {load(root, c)["result"]["source"]: load(root, c)["result"]["losses"]
-                   for c in pl.timestep_cells(sc, tasks, pl.Selection(rows_all)) if is_done(root, c)}
+        checked = {r["source"]: r["losses"] for r in (load(root, c)["result"] for c in
+                   pl.timestep_cells(sc, tasks, pl.Selection(rows_all)) if is_done(root, c))}
         for c in pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks)):
             if not is_done(root, c):
                 continue
