@@ -17,6 +17,7 @@ from codescape.study import plan as pl
 from codescape.study import run_study, scale
 from codescape.study import summarise as sm
 from codescape.study.cells import cell_dir
+from codescape.study.report import write_report
 
 
 def _row(algo, hp, seed, loss, task="t", pop=10):
@@ -165,6 +166,10 @@ def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
     first = [c for c in pl.stage1(TINY, parts, tasks) if (cell_dir(tmp_path / "b", c) / "cell.json").exists()]
     assert len(first) == 3
     stamps = {c.id: (cell_dir(tmp_path / "b", c) / "cell.json").stat().st_mtime_ns for c in first}
+    write_report(tmp_path / "b")  # an interim report says so, and how far each part has got
+    progress = json.loads((tmp_path / "b" / "summary.json").read_text())["progress"]
+    assert progress["finished"] == 3 < progress["planned"] and progress["parts"]["benchmark"][0] == 3
+    assert "Not finished: this is an interim report, written when 3 of the" in (tmp_path / "b" / "report.md").read_text()
     resumed = run_study(TINY, tmp_path / "b", only=only, progress=False, report=False)
     assert sorted(resumed["cells"]) == sorted(straight["cells"])
     for c in first:  # finished cells were skipped, not redone
@@ -173,6 +178,20 @@ def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
         assert _numbers(resumed["cells"][k]["result"]) == _numbers(rec["result"]), k
     with pytest.raises(ValueError, match="another scale"):
         run_study("laptop", tmp_path / "b", only=only, progress=False)
+
+
+def test_a_resumed_cell_counts_the_search_time_spent_before_its_interruption(tmp_path):
+    from codescape.study.cells import Cell, cell_seconds, execute
+
+    cell = Cell("optimize", "locomotion_84", {"steps": 50}, "cma-es", {"sigma": 0.3}, 0, 64, 16)
+    first = execute(tmp_path, cell)
+    (cell_dir(tmp_path, cell) / "cell.json").unlink()  # killed after the search, before the record
+    again = execute(tmp_path, cell)  # resumes from the finished run's checkpoint
+    assert again["result"]["best_loss"] == first["result"]["best_loss"]
+    spent = first["result"]["search_seconds"]
+    assert first["seconds"] >= spent and again["resumed_seconds"] == pytest.approx(spent, abs=1e-3)
+    assert again["seconds"] >= again["resumed_seconds"] and cell_seconds(again) == again["seconds"]
+    assert cell_seconds({**again, "seconds": 0.1}) >= again["result"]["search_seconds"]  # a record from before
 
 
 def test_a_results_store_fills_as_cells_finish_and_a_rerun_from_it_computes_nothing(tmp_path, monkeypatch):
@@ -199,6 +218,11 @@ def test_a_results_store_fills_as_cells_finish_and_a_rerun_from_it_computes_noth
         assert (tmp_path / "b" / "cells" / k / "cell.json").read_bytes() == (store / "cells" / k / "cell.json").read_bytes()
         assert _numbers(b["cells"][k]["result"]) == _numbers(rec["result"])
     assert (tmp_path / "b" / "report.md").read_text() == (tmp_path / "a" / "report.md").read_text()
+    assert f"All {len(a['cells'])} cells of the plan have finished." in (store / "report.md").read_text()
+    kept = (store / "report.md").read_bytes()
+    (tmp_path / "a" / "report.md").write_text("an older report")
+    run_study(TINY, tmp_path / "a", only=only, progress=False, results=store, report=False)
+    assert (store / "report.md").read_bytes() == kept  # a run without a report leaves the store's alone
 
 
 def test_the_eta_rates_each_kind_of_cell_by_its_own_finished_cells():

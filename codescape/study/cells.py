@@ -36,7 +36,7 @@ import numpy as np
 from .. import io as cio
 from ..runs import normalise
 
-__all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "inputs", "KINDS"]
+__all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "cell_seconds", "inputs", "KINDS"]
 
 KINDS = ("optimize", "init", "landscape", "render", "timestep", "pack")
 
@@ -278,7 +278,8 @@ _RUN = {"optimize": _optimize, "init": _init, "landscape": _landscape, "render":
 def execute(root, cell: Cell) -> dict:
     """Run ``cell`` into its directory (resuming a partial one) unless it is finished.
 
-    Returns the cell's record: ``{"id", "spec", "status", "result", "seconds"}``.
+    Returns the cell's record: ``{"id", "spec", "status", "result", "seconds"}``; ``seconds``
+    includes the search time a resumed run had spent before it was interrupted.
     An exception propagates (the runner decides about retries); nothing is
     marked finished unless the cell completed.
     """
@@ -288,12 +289,32 @@ def execute(root, cell: Cell) -> dict:
     if is_done(root, cell):
         return load(root, cell)
     d.mkdir(parents=True, exist_ok=True)
+    before = _resumed_seconds(d) if cell.kind == "optimize" else 0.0
     t0 = time.perf_counter()
     result = _RUN[cell.kind](cell, d, Path(root))
     rec = {"id": cell.id, "spec": cell.spec(), "status": "done", "result": result,
-           "seconds": time.perf_counter() - t0, "versions": cio.versions()}
+           "seconds": time.perf_counter() - t0 + before, "versions": cio.versions()}
+    if before:
+        rec["resumed_seconds"] = before
     cio.save_json(d / "cell.json", rec)
     return normalise(rec)  # as a rerun will read it back
+
+
+def _resumed_seconds(d: Path) -> float:
+    """The time an interrupted run spent up to its checkpoint (the last wall time of the history it
+    resumes from; it includes the confirmations before that row), which the clock of the process
+    that finishes the cell does not see."""
+    ck = d / "checkpoint.json"
+    h = cio.load_json(ck).get("history") if ck.exists() else None
+    return float(h[-1]["wall_time"]) if h else 0.0
+
+
+def cell_seconds(rec: dict) -> float:
+    """A finished cell's compute seconds: its record's, and for an optimisation at least its search
+    time (the run's wall time over all its invocations), which also covers the records written
+    before ``seconds`` counted the time a resumed run had spent before its interruption."""
+    r = rec.get("result") or {}
+    return max(float(rec["seconds"]), float(r.get("search_seconds", 0.0)))
 
 
 def failure_record(cell: Cell, error: BaseException, attempts: int, traceback_text: str | None = None) -> dict:

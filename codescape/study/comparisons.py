@@ -1,5 +1,6 @@
-"""The report's comparisons: how a scale departs from the paper's protocol, what moved against
-another scale's committed results, codescape's variant on held-out seeds and its own ablation."""
+"""The report's comparisons: how much of the plan has finished, how a scale departs from the
+paper's protocol, what moved against another scale's committed results, codescape's variant on
+held-out seeds and its own ablation."""
 
 from __future__ import annotations
 
@@ -12,14 +13,49 @@ import numpy as np
 from .. import io as cio
 from . import plan as pl
 from . import summarise as sm
-from .document import NAMES, pct
+from .cells import is_done
+from .document import NAMES, pct, records, rows_of
 from .scales import Scale
 
-__all__ = ["COMPARE", "deviations", "compare", "held_out", "variant_ablation", "dim"]
+__all__ = ["COMPARE", "planned", "progress", "deviations", "compare", "held_out", "variant_ablation", "dim"]
 
 
 #: scale -> the scale whose committed results (``docs/results/<name>/summary.json``) its report compares with
 COMPARE = {"paper-locomotion": "laptop", "paper": "laptop"}
+
+
+def planned(sc, parts, tasks, root) -> list:
+    """Every cell of the study's plan as it stands: stage 1, the benchmark grids' extensions so
+    far, and stages 2 and 3 for the current selection (which moves while the benchmark runs)."""
+    from .runner import benchmark_tasks, best_designs
+
+    cells = pl.stage1(sc, parts, tasks)
+    cells += [c for t in benchmark_tasks(sc, parts, tasks) for c in pl.benchmark(sc, t, root)]
+    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark(sc, t, root)))])
+    cells += pl.stage2(sc, parts, tasks, sel)
+    cells += pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
+    return list({c.id: c for c in cells}.values())
+
+
+def progress(doc, root, sc, parts, tasks, summary):
+    """Whether every planned cell has finished; if not, the report says at its top that it is an
+    interim one, and how far each part has got."""
+    every = planned(sc, parts, tasks, root)
+    n, m = sum(is_done(root, c) for c in every), len(every)
+    per = {}
+    for part in parts:
+        cs = planned(sc, [part], tasks, root)
+        per[part] = [sum(is_done(root, c) for c in cs), len(cs)]
+    summary["progress"] = {"finished": n, "planned": m, "parts": per}
+    if n == m:
+        doc.p(f"All {m} cells of the plan have finished.")
+        return
+    doc.p(f"Not finished: this is an interim report, written when {n} of the {m} cells planned so far had finished. "
+          "Every table is built from the finished cells only; a part without them is left out or says so. The "
+          "grid extensions and the cells that follow the selection (time-step check, sample efficiency, bounds, "
+          "renderings) are counted for the selection as it stands, so the plan can still grow. Run the same "
+          "command again to go on.")
+    doc.table(["part", "cells finished", "cells planned"], [[p, a, b] for p, (a, b) in per.items()])
 
 
 def deviations(doc, sc, tasks, summary):

@@ -24,7 +24,7 @@ from .. import io as cio
 from . import comparisons as cmp
 from . import plan as pl
 from . import summarise as sm
-from .cells import cell_dir, is_done, load
+from .cells import cell_dir, cell_seconds, is_done, load
 from .document import (NAMES, PAPER, Doc, best_config_records, curves, machine, panels, pct, plot_curves, population,
                        records, rows_of, save)
 from .scales import Scale
@@ -44,18 +44,20 @@ def write_report(root) -> Path:
     figs = root / "figures"
     doc = Doc(root)
     summary: dict = {"scale": sc.name, "tasks": list(tasks), "parts": list(parts)}
-    seconds = sum(load(root, c)["seconds"] for c in _all_cells(sc, parts, tasks, root) if is_done(root, c))
+    finished = [load(root, c) for c in cmp.planned(sc, parts, tasks, root) if is_done(root, c)]
+    seconds = sum(cell_seconds(r) for r in finished)
     summary["cell_seconds"] = seconds
 
     doc.h(1, f"Scale: {sc.name} — codescape study report")
     here = cio.source_commit()
-    made = [load(root, c).get("versions", {}) for c in _all_cells(sc, parts, tasks, root) if is_done(root, c)]
+    made = [r.get("versions", {}) for r in finished]
     commits = sorted({f"{v.get('git_commit', 'unknown')[:10]}{' (dirty)' if v.get('git_dirty') == 'yes' else ''}"
                       for v in made} - {"unknown"})
     summary["commit"] = {"report": here, "cells": commits}
     doc.p(f"Report written at codescape commit {here['git_commit'][:10]}"
           + {"yes": " (with uncommitted changes)", "no": " (clean tree)"}.get(here["git_dirty"], "")
           + "; cells computed at " + (", ".join(commits) if commits else "unrecorded commits (older records)") + ".")
+    cmp.progress(doc, root, sc, parts, tasks, summary)
     doc.p(f"What was run: the study of Vaish & Brock (RA-L 2026) at the '{sc.name}' scale on {', '.join(tasks)} "
           f"(parts: {', '.join(parts)}). Every loss is a confirmed loss: the design re-evaluated alone in float64 "
           f"(codescape.confirm), not the float32 value it was found with. Cells took {seconds / 60:.1f} min of "
@@ -390,20 +392,9 @@ def _time_table(doc, root, sc, parts, tasks, summary):
               + pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))}
     rows, out = [], {}
     for t in tasks:
-        mins = {g: sum(load(root, c)["seconds"] for c in cs if c.task == t and is_done(root, c)) / 60
+        mins = {g: sum(cell_seconds(load(root, c)) for c in cs if c.task == t and is_done(root, c)) / 60
                 for g, cs in groups.items()}
         out[t] = mins
         rows.append([t, *[f"{v:.1f}" for v in mins.values()], f"{sum(mins.values()):.1f}"])
     summary["minutes"] = out
     doc.table(["task (compute minutes)", *groups, "total"], rows)
-
-
-def _all_cells(sc, parts, tasks, root):
-    from .runner import best_designs
-
-    cells = pl.stage1(sc, parts, tasks)
-    cells += [c for t in tasks for c in pl.benchmark(sc, t, root) if c.id not in {x.id for x in cells}]
-    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark(sc, t, root)))])
-    cells += pl.stage2(sc, parts, tasks, sel)
-    cells += pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
-    return cells

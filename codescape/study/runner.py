@@ -219,7 +219,7 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
 
     s1 = pl.stage1(sc, parts, tasks)
     r1 = _run_stage(root, "1/3", s1, executor, prog, failed, budget, pack, on_done)
-    bench_tasks = _benchmark_tasks(sc, parts, tasks)
+    bench_tasks = benchmark_tasks(sc, parts, tasks)
     while True:  # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
         wave = [c for t in bench_tasks for c in pl.benchmark(sc, t, root) if not is_done(root, c)
                 and c.id not in failed]
@@ -239,13 +239,13 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
 
         path = write_report(root)
     if results is not None:
-        store.export_report(root, results)
+        store.export_report(root, results, report=path is not None)
         if commit:
-            store.commit(results, f"Study {sc.name}: the report")
+            store.commit(results, f"Study {sc.name}: the report" if path is not None else f"Study {sc.name}: study.json")
     return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed, "report": path}
 
 
-def _benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
+def benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
     """The tasks whose benchmark grid stage 1 runs (so whose grid may be extended)."""
     out = list(tasks) if {"benchmark", "efficiency", "designs"} & set(parts) else []
     if "exploration" in parts and sc.exploration_task in tasks:

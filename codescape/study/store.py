@@ -75,14 +75,16 @@ def export_cell(root: Path, store: Path, cell_id: str, first_seed: int) -> Path:
     return dst
 
 
-def export_report(root: Path, store: Path) -> None:
-    """The report (``report.md``, ``report.html``, ``summary.json``, ``study.json``,
-    ``failed.json`` and ``figures/``) into the store."""
-    for name in ("report.md", "report.html", "summary.json", "study.json", "failed.json"):
+def export_report(root: Path, store: Path, report: bool = True) -> None:
+    """``study.json`` and ``failed.json`` into the store, and with ``report`` the report
+    (``report.md``, ``report.html``, ``summary.json`` and ``figures/``); a run that wrote no
+    report leaves the store's as it was rather than copying an older one from ``root``."""
+    names = ("study.json", "failed.json") + (("report.md", "report.html", "summary.json") if report else ())
+    for name in names:
         if (Path(root) / name).exists():
             cio.atomic_write(Path(store) / name, (Path(root) / name).read_bytes())
     figs = Path(root) / "figures"
-    if figs.exists():
+    if report and figs.exists():
         shutil.copytree(figs, Path(store) / "figures", dirs_exist_ok=True)
 
 
