@@ -185,7 +185,9 @@ def versions() -> dict[str, str]:
 @functools.lru_cache(maxsize=1)
 def source_commit() -> dict[str, str]:
     """``{"git_commit": sha, "git_dirty": "yes" | "no"}`` of the git checkout the
-    codescape package is imported from (``"unknown"`` outside one: an installed wheel)."""
+    codescape package is imported from (``"unknown"`` outside one: an installed wheel), taken
+    once per process, when the code it runs was loaded. ``git_dirty`` is about what computes:
+    uncommitted changes to the package or ``pyproject.toml``; results and docs do not count."""
     import subprocess
 
     src = Path(__file__).resolve().parent.parent
@@ -193,8 +195,8 @@ def source_commit() -> dict[str, str]:
         sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=src, capture_output=True, text=True, timeout=10)
         if sha.returncode != 0:
             raise OSError(sha.stderr)
-        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=src, capture_output=True,
-                            text=True, timeout=10)
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "codescape",
+                             "pyproject.toml"], cwd=src, capture_output=True, text=True, timeout=10)
         return {"git_commit": sha.stdout.strip(), "git_dirty": "yes" if st.stdout.strip() else "no"}
     except (OSError, subprocess.SubprocessError):
         return {"git_commit": "unknown", "git_dirty": "unknown"}

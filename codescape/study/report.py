@@ -55,7 +55,7 @@ def write_report(root) -> Path:
                       for v in made} - {"unknown"})
     summary["commit"] = {"report": here, "cells": commits}
     doc.p(f"Report written at codescape commit {here['git_commit'][:10]}"
-          + {"yes": " (with uncommitted changes)", "no": " (clean tree)"}.get(here["git_dirty"], "")
+          + {"yes": " (with uncommitted changes to the source)", "no": " (clean source)"}.get(here["git_dirty"], "")
           + "; cells computed at " + (", ".join(commits) if commits else "unrecorded commits (older records)") + ".")
     cmp.progress(doc, root, sc, parts, tasks, summary)
     doc.p(f"What was run: the study of Vaish & Brock (RA-L 2026) at the '{sc.name}' scale on {', '.join(tasks)} "
