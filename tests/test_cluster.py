@@ -48,8 +48,9 @@ def reference(tmp_path_factory):
 
 
 def test_ray_study_equals_in_process_cell_for_cell(cluster, reference, tmp_path):
-    r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(storage="shared"), progress=False, report=False)
-    assert not r["failed"]
+    ex = RayExecutor(storage="shared")
+    r = run_study(TINY, tmp_path, only=ONLY, executor=ex, progress=False, report=False)
+    assert not r["failed"] and ex.slots == 2  # two CPUs, one per cell: two cells at once (the ETA's divisor)
     assert _numbers(r["cells"]) == reference
     for k in reference:  # every file the run directory holds is in the study directory
         d = tmp_path / "cells" / k

@@ -238,6 +238,8 @@ def test_the_eta_rates_each_kind_of_cell_by_its_own_finished_cells():
     p.done(run, 10.0)
     assert p.eta([run, run]) == pytest.approx(20.0) and p.eta([init]) == pytest.approx(30.0)
     assert p.eta([other]) == pytest.approx(10.0)  # another task: the runs' rate
+    p.slots = 2  # two cells at once: half the time
+    assert p.eta([run, run]) == pytest.approx(10.0)
 
 
 def test_paper_locomotion_scale_is_the_papers_protocol_on_the_locomotion_tasks():

@@ -85,6 +85,7 @@ class RayExecutor:
     """
 
     name = "ray"
+    slots = 1  # cells at once, set by run() from the cluster's resources
 
     def __init__(self, address=None, storage: str = "stream", retries: int = 2, backoff: float = 1.0,
                  resources: dict | None = None, gpu_memory_fraction: float | None = None, system_retries: int = 3,
@@ -142,7 +143,12 @@ class RayExecutor:
         root = Path(root)
         remote = ray.remote(_worker_entry)
         shared = str(root.resolve()) if self.storage == "shared" else None
-        limit = self.max_in_flight or max(1, 2 * int(ray.cluster_resources().get("CPU", 1)))
+        have = ray.cluster_resources()
+        limit = self.max_in_flight or max(1, 2 * int(have.get("CPU", 1)))
+        if cells:  # cells at once, for the ETA: as many as the cluster holds of the first cell's resources
+            res = self.resources(cells[0])
+            fits = [have.get(k, 0) / res[f"num_{k.lower()}s"] for k in ("CPU", "GPU") if res[f"num_{k.lower()}s"] > 0]
+            self.slots = max(1, min(limit, int(min(fits)) if fits else limit))
         attempts = {c.id: 0 for c in cells}
         queue, delayed, pending = deque(cells), [], {}
         while queue or delayed or pending:

@@ -35,11 +35,14 @@ class Progress:
     differ by an order of magnitude between the locomotion and the manipulation
     physics, and between a run and an ``L_init`` estimate, which is mostly
     compiling), falling back to its task's rate over the optimisation runs, then
-    to the rate over all runs; until a run has finished there is no ETA.
+    to the rate over all runs; until a run has finished there is no ETA. The rates come from
+    the cells' own compute seconds (their records), and the ETA divides the remaining compute
+    by ``slots``, the cells the executor runs at once.
     """
 
-    def __init__(self, enabled: bool):
+    def __init__(self, enabled: bool, slots: int = 1):
         self.enabled = enabled
+        self.slots = int(slots)
         self.t0 = time.perf_counter()
         self.cost = {}  # (task, kind) -> (cost done, seconds)
 
@@ -63,7 +66,7 @@ class Progress:
             rate = (self._rate([k for k in self.cost if k == (cell.task, kind)])
                     or self._rate([k for k in runs if k[0] == cell.task]) or overall)
             out += cell.cost() * rate
-        return out
+        return out / max(1, self.slots)
 
     def show(self, stage: str, done: int, running: list[str], todo: list[Cell]):
         if not self.enabled:
@@ -81,6 +84,7 @@ class InProcess:
     """Run cells one after another in this process (the default executor)."""
 
     name = "in-process"
+    slots = 1  # cells at once
 
     def run(self, root: Path, cells: list[Cell], on_start=None):
         for c in cells:
@@ -108,8 +112,7 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
     if pack:
         todo = packing.pack(todo, pack)
     left = list(todo)
-    running: list[str] = []
-    t_start = [time.perf_counter()]
+    running: list[str] = []  # submitted and not yet finished
 
     def on_start(c):
         if budget is not None:
@@ -118,8 +121,8 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
             budget[0] -= 1
         if c in left:
             left.remove(c)
-        running[:] = [c.id]
-        t_start[0] = time.perf_counter()
+        running.append(c.id)
+        progress.slots = getattr(executor, "slots", 1)
         progress.show(stage, len(records), running, left)
 
     for c, rec, fail in executor.run(root, todo, on_start=on_start):
@@ -132,13 +135,15 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
                 finished = [m.id for m in packing.members(c)]
             if on_done is not None:
                 on_done(finished)
-            progress.done(c, time.perf_counter() - t_start[0])
+            progress.done(c, float(rec["seconds"]))
             failed.pop(c.id, None)
         else:
             failed[c.id] = fail
             cio.save_json(root / "failed.json", failed)
             if progress.enabled:
                 sys.stderr.write(f"[study {stage}] FAILED {c.id}: {fail['error']}\n")
+        if c.id in running:
+            running.remove(c.id)
     running.clear()
     progress.show(stage, len(records), running, [])
     return records
