@@ -24,28 +24,29 @@ __all__ = ["COMPARE", "planned", "progress", "deviations", "compare", "held_out"
 COMPARE = {"paper-locomotion": "laptop", "paper": "laptop"}
 
 
-def planned(sc, parts, tasks, root) -> list:
-    """Every cell of the study's plan as it stands: stage 1, the benchmark grids' extensions so
-    far, and stages 2 and 3 for the current selection (which moves while the benchmark runs)."""
+def planned(sc, parts, tasks, root) -> dict[str, list]:
+    """part -> every cell of the study's plan for it as it stands: stage 1, the benchmark grids'
+    extensions so far, and stages 2 and 3 for the current selection (which moves while the
+    benchmark runs). The whole plan is the union over the parts."""
     from .runner import benchmark_tasks, best_designs
 
-    cells = pl.stage1(sc, parts, tasks)
-    cells += [c for t in benchmark_tasks(sc, parts, tasks) for c in pl.benchmark(sc, t, root)]
-    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark(sc, t, root)))])
-    cells += pl.stage2(sc, parts, tasks, sel)
-    cells += pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
-    return list({c.id: c for c in cells}.values())
-
-
-def progress(doc, root, sc, parts, tasks, summary):
-    """Whether every planned cell has finished; if not, the report says at its top that it is an
-    interim one, and how far each part has got."""
-    every = planned(sc, parts, tasks, root)
-    n, m = sum(is_done(root, c) for c in every), len(every)
-    per = {}
+    bench = {t: pl.benchmark(sc, t, root) for t in tasks}
+    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, bench[t]))])
+    best = best_designs(root, sc, tasks)
+    out = {}
     for part in parts:
-        cs = planned(sc, [part], tasks, root)
-        per[part] = [sum(is_done(root, c) for c in cs), len(cs)]
+        cells = pl.stage1(sc, [part], tasks) + [c for t in benchmark_tasks(sc, [part], tasks) for c in bench[t]]
+        cells += pl.stage2(sc, [part], tasks, sel) + pl.stage3(sc, [part], tasks, best)
+        out[part] = list({c.id: c for c in cells}.values())
+    return out
+
+
+def progress(doc, root, plan: dict, summary):
+    """Whether every cell of ``plan`` (:func:`planned`) has finished; if not, the report says at its
+    top that it is an interim one, and how far each part has got."""
+    done = {c.id: is_done(root, c) for cs in plan.values() for c in cs}
+    n, m = sum(done.values()), len(done)
+    per = {part: [sum(done[c.id] for c in cs), len(cs)] for part, cs in plan.items()}
     summary["progress"] = {"finished": n, "planned": m, "parts": per}
     if n == m:
         doc.p(f"All {m} cells of the plan have finished.")

@@ -147,7 +147,8 @@ class RayExecutor:
         limit = self.max_in_flight or max(1, 2 * int(have.get("CPU", 1)))
         if cells:  # cells at once, for the ETA: as many as the cluster holds of the first cell's resources
             res = self.resources(cells[0])
-            fits = [have.get(k, 0) / res[f"num_{k.lower()}s"] for k in ("CPU", "GPU") if res[f"num_{k.lower()}s"] > 0]
+            asks = {"CPU": res["num_cpus"], "GPU": res["num_gpus"]}
+            fits = [have.get(k, 0) / n for k, n in asks.items() if n > 0]
             self.slots = max(1, min(limit, int(min(fits)) if fits else limit))
         attempts = {c.id: 0 for c in cells}
         queue, delayed, pending = deque(cells), [], {}

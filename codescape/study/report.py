@@ -44,7 +44,9 @@ def write_report(root) -> Path:
     figs = root / "figures"
     doc = Doc(root)
     summary: dict = {"scale": sc.name, "tasks": list(tasks), "parts": list(parts)}
-    finished = [load(root, c) for c in cmp.planned(sc, parts, tasks, root) if is_done(root, c)]
+    plan = cmp.planned(sc, parts, tasks, root)
+    every = {c.id: c for cs in plan.values() for c in cs}.values()
+    finished = [load(root, c) for c in every if is_done(root, c)]
     seconds = sum(cell_seconds(r) for r in finished)
     summary["cell_seconds"] = seconds
 
@@ -57,7 +59,7 @@ def write_report(root) -> Path:
     doc.p(f"Report written at codescape commit {here['git_commit'][:10]}"
           + {"yes": " (with uncommitted changes to the source)", "no": " (clean source)"}.get(here["git_dirty"], "")
           + "; cells computed at " + (", ".join(commits) if commits else "unrecorded commits (older records)") + ".")
-    cmp.progress(doc, root, sc, parts, tasks, summary)
+    cmp.progress(doc, root, plan, summary)
     doc.p(f"What was run: the study of Vaish & Brock (RA-L 2026) at the '{sc.name}' scale on {', '.join(tasks)} "
           f"(parts: {', '.join(parts)}). Every loss is a confirmed loss: the design re-evaluated alone in float64 "
           f"(codescape.confirm), not the float32 value it was found with. Cells took {seconds / 60:.1f} min of "
