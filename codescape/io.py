@@ -160,13 +160,34 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+#: the instruction-set features that change how XLA vectorises a float64 program
+SIMD_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl", "avx512_bf16", "amx_tile")
+
+
+@functools.lru_cache(maxsize=1)
+def cpu_features() -> str:
+    """The CPU's vector features among :data:`SIMD_FLAGS` (``/proc/cpuinfo``), space-separated;
+    ``"unknown"`` where they cannot be read. A virtual machine may hide the model name, and two
+    machines that report the same model can still compile the same program differently."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("flags"):
+                    have = set(line.split(":", 1)[1].split())
+                    return " ".join(x for x in SIMD_FLAGS if x in have)
+    except OSError:
+        pass
+    return "unknown"
+
+
 def versions() -> dict[str, str]:
     """Versions of Python, the platform and the numerical stack (from the installed
-    distributions' metadata), the CPU model, and the git commit of the codescape source,
+    distributions' metadata), the CPU model and vector features, and the git commit of the codescape source,
     for run records."""
     from importlib import metadata
 
-    out = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": cpu_model()}
+    out = {"python": sys.version.split()[0], "platform": platform.platform(), "cpu": cpu_model(),
+           "cpu_features": cpu_features()}
     for dist in ("codescape", "jax", "jaxlib", "optax", "evosax", "numpy"):
         try:
             out[dist] = metadata.version(dist)

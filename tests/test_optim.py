@@ -250,6 +250,8 @@ def test_cli_optimize_writes_outputs(tmp_path, capsys):
     cfg = cs.io.load_json(out / "config.json")
     assert cfg["seed"] == 0 and cfg["hyperparameters"]["sigma"] == 0.3 and cfg["task_config"]["steps"] == 40
     assert "jax" in cfg["versions"] and "evosax" in cfg["versions"]
+    feats = cfg["versions"]["cpu_features"]  # XLA compiles for the CPU: the record says which
+    assert feats == "unknown" or set(feats.split()) <= set(cs.io.SIMD_FLAGS)
     assert len(cs.io.read_table(out / "history.csv")) == 3
     printed = capsys.readouterr().out
     assert "of 6 region-iterations frozen" in printed and "moves refused (not finite)" in printed

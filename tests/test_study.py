@@ -353,6 +353,24 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
 
 
 @pytest.mark.xdist_group("smoke")
+def test_report_counts_time_step_designs_that_moved_on_another_build(smoke_study, tmp_path):
+    root = tmp_path / "copy"
+    shutil.copytree(smoke_study, root, ignore=shutil.ignore_patterns("checkpoint.*"))
+    recs = [json.loads(p.read_text()) for p in sorted(root.glob("cells/locomotion_84/timestep/*/seed0/cell.json"))]
+    # GC-PFO's design: it has one setting, so the change below cannot move a selection
+    (rec,) = [r for r in recs if "/gc-pfo/" in r["spec"]["extra"].get("design", "")]
+    src = root / Path(rec["spec"]["extra"]["design"]).parent / "cell.json"
+    r = json.loads(src.read_text())
+    r["result"]["best_loss"] += 0.25  # as if its run had rounded another way, on another machine
+    r["versions"]["platform"] = "another machine"
+    src.write_text(json.dumps(r))
+    write_report(root)
+    (d,) = json.loads((root / "summary.json").read_text())["timestep_recorded_differs"]
+    assert d["other_build"] and d["recorded"] - d["now"] == pytest.approx(0.25)
+    assert "1 of the 1 were computed at another commit or on another machine" in (root / "report.md").read_text()
+
+
+@pytest.mark.xdist_group("smoke")
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
 def test_report_renders_in_headless_chromium(smoke_study):
     from playwright.sync_api import sync_playwright

@@ -289,6 +289,12 @@ def _chaos(rs, tail) -> str:
     return out
 
 
+def _compiled_for(rec: dict) -> tuple:
+    """What a record's float64 program was compiled from and for: commit, platform and CPU."""
+    v = rec.get("versions", {})
+    return tuple(v.get(k) for k in ("git_commit", "platform", "cpu", "cpu_features"))
+
+
 def timestep(doc, root, sc, tasks, rows_all, summary):
     """The time-step check (``plan.timestep_cells``): each algorithm's best designs at its
     selected setting, their float64 loss at the task's time step and at smaller ones."""
@@ -299,14 +305,17 @@ def timestep(doc, root, sc, tasks, rows_all, summary):
     for c in pl.timestep_cells(sc, tasks, sel):
         if not is_done(root, c):
             continue
-        losses = load(root, c)["result"]["losses"]
+        rec = load(root, c)
+        losses = rec["result"]["losses"]
         if "init" in c.extra:
             init[c.task] = losses
             continue
         got.setdefault(c.task, {}).setdefault(c.extra["design"].split("/")[2], []).append(losses)
-        recorded = cio.load_json(root / Path(c.extra["design"]).parent / "cell.json")["result"]["best_loss"]
+        src = cio.load_json(root / Path(c.extra["design"]).parent / "cell.json")
+        recorded = src["result"]["best_loss"]
         if abs(recorded - losses["1"]) > 1e-9:
-            differs.append((abs(recorded - losses["1"]), str(Path(c.extra["design"]).parent), recorded, losses["1"]))
+            differs.append((abs(recorded - losses["1"]), str(Path(c.extra["design"]).parent), recorded, losses["1"],
+                            _compiled_for(src) != _compiled_for(rec)))
     if not got:
         return
     factors = ["1", *(str(int(f)) for f in sc.timestep_factors)]
@@ -348,8 +357,12 @@ def timestep(doc, root, sc, tasks, rows_all, summary):
               f"it differs from the confirmed best its run recorded by more than 1e-9; the largest is {big[0]:.3g} "
               f"({big[1]}: {big[2]:.6g} recorded, {big[3]:.6g} now). The benchmark tables keep the recorded values. "
               "Both are float64 evaluations of the same design: a chaotic gait turns a last-bit difference between two "
-              "compiled programs into a different loss.")
-    summary["timestep_recorded_differs"] = [{"cell": m[1], "recorded": m[2], "now": m[3]} for m in sorted(differs)[::-1]]
+              f"compiled programs into a different loss. {sum(m[4] for m in differs)} of the {len(differs)} were "
+              "computed at another commit or on another machine than their run (the records' git_commit, platform, "
+              "cpu and cpu_features); XLA compiles for the CPU it runs on, so the same code and versions can round "
+              "differently on two machines.")
+    summary["timestep_recorded_differs"] = [{"cell": m[1], "recorded": m[2], "now": m[3], "other_build": m[4]}
+                                            for m in sorted(differs)[::-1]]
     rows = []
     for t, by in out.items():
         if t not in init or "gc-pfo" not in by:
