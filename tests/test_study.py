@@ -367,7 +367,9 @@ def test_report_counts_time_step_designs_that_moved_on_another_build(smoke_study
     write_report(root)
     (d,) = json.loads((root / "summary.json").read_text())["timestep_recorded_differs"]
     assert d["other_build"] and d["recorded"] - d["now"] == pytest.approx(0.25)
-    assert "1 of the 1 were computed at another commit or on another machine" in (root / "report.md").read_text()
+    md = (root / "report.md").read_text()
+    assert "1 of the 1 were computed at another commit or on another machine" in md
+    assert "another machine: 1 cell;" in md or "another machine: 1 cell." in md  # the machines the cells ran on
 
 
 @pytest.mark.xdist_group("smoke")

@@ -176,3 +176,15 @@ def population(sc, task: str) -> int:
 
 def machine() -> str:
     return f"{cio.cpu_model()}, {platform.machine()}, {os.cpu_count()} CPU cores, {platform.platform()}"
+
+
+def machines(records) -> str:
+    """The machines the records were computed on (their CPU, its vector features, the platform),
+    with how many cells each: a store that spans sessions spans machines."""
+    count: dict = {}
+    for r in records:
+        v = r.get("versions", {})
+        key = (f"{v.get('cpu', 'CPU unrecorded')} ({v.get('cpu_features', 'features unrecorded')}), "
+               f"{v.get('platform', 'platform unrecorded')}")
+        count[key] = count.get(key, 0) + 1
+    return "; ".join(f"{k}: {n} cell{'s' if n != 1 else ''}" for k, n in sorted(count.items(), key=lambda kv: -kv[1]))

@@ -25,7 +25,7 @@ from . import comparisons as cmp
 from . import plan as pl
 from . import summarise as sm
 from .cells import cell_dir, cell_seconds, is_done, load
-from .document import (NAMES, PAPER, Doc, best_config_records, curves, machine, panels, pct, plot_curves, population,
+from .document import (NAMES, PAPER, Doc, best_config_records, curves, machine, machines, panels, pct, plot_curves, population,
                        records, rows_of, save)
 from .scales import Scale
 from .sections import landscape, readings, timestep, tsne
@@ -63,7 +63,7 @@ def write_report(root) -> Path:
     doc.p(f"What was run: the study of Vaish & Brock (RA-L 2026) at the '{sc.name}' scale on {', '.join(tasks)} "
           f"(parts: {', '.join(parts)}). Every loss is a confirmed loss: the design re-evaluated alone in float64 "
           f"(codescape.confirm), not the float32 value it was found with. Cells took {seconds / 60:.1f} min of "
-          f"compute in total on this machine ({machine()}).")
+          f"compute in total, on {machines(finished)}. This report was written on {machine()}.")
     doc.p("Sizes: " + "; ".join(f"{t}: B = {sc.budget[t]} evaluations, task settings {sc.tasks[t] or 'as the paper'}, "
                                  f"population {sc.population.get(t) or 'task default'}" for t in tasks)
           + f"; seeds {list(sc.seeds)}; SGD/Adam learning rates {[float(f'{v:.3g}') for v in sc.learning_rates]}; "
