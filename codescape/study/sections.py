@@ -379,6 +379,7 @@ def timestep(doc, root, sc, tasks, rows_all, summary):
                          f"{NAMES[nxt]} {pct(base[nxt])}", pct(m)])
     if rows:
         doc.p("The headline's margin with every loss at the same time step, L_init included (the mean loss of the "
-              "benchmark's initial designs at that step):")
+              "benchmark's initial designs at that step)" + (": at dt it is the headline's margin but for the designs "
+              "whose loss at dt moved (above), which enter with their loss now." if differs else ":"))
         doc.table(["task", "time step", "L_init", "GC-PFO improvement", "next best (improvement)", "margin"], rows)
     summary["timestep"] = out
