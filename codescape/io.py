@@ -150,14 +150,19 @@ def load_design(path, dim: int | None = None) -> np.ndarray:
 def cpu_model() -> str:
     """The CPU's model name (``/proc/cpuinfo``; else ``platform.processor()``). XLA compiles
     for the CPU it runs on, so two models can round a float64 program differently."""
+    return _cpuinfo("model name") or platform.processor() or "unknown"
+
+
+def _cpuinfo(field: str) -> str | None:
+    """The first ``field`` line of ``/proc/cpuinfo`` (its value), or None where there is none."""
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
-                if line.startswith("model name"):
+                if line.startswith(field):
                     return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return platform.processor() or "unknown"
+    return None
 
 
 #: the instruction-set features that change how XLA vectorises a float64 program
@@ -169,15 +174,11 @@ def cpu_features() -> str:
     """The CPU's vector features among :data:`SIMD_FLAGS` (``/proc/cpuinfo``), space-separated;
     ``"unknown"`` where they cannot be read. A virtual machine may hide the model name, and two
     machines that report the same model can still compile the same program differently."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("flags"):
-                    have = set(line.split(":", 1)[1].split())
-                    return " ".join(x for x in SIMD_FLAGS if x in have)
-    except OSError:
-        pass
-    return "unknown"
+    flags = _cpuinfo("flags")
+    if flags is None:
+        return "unknown"
+    have = set(flags.split())
+    return " ".join(x for x in SIMD_FLAGS if x in have)
 
 
 def versions() -> dict[str, str]:

@@ -25,8 +25,8 @@ from . import comparisons as cmp
 from . import plan as pl
 from . import summarise as sm
 from .cells import cell_dir, cell_seconds, is_done, load
-from .document import (NAMES, PAPER, Doc, best_config_records, curves, machine, machines, panels, pct, plot_curves, population,
-                       records, rows_of, save)
+from .document import (NAMES, PAPER, Doc, best_config_records, curves, machine, machines, panels, pct, plot_curves,
+                       population, records, rows_of, save)
 from .scales import Scale
 from .sections import landscape, readings, timestep, tsne
 
