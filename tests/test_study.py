@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from codescape import io as cio
 from codescape.study import plan as pl
 from codescape.study import run_study, scale
 from codescape.study import summarise as sm
@@ -124,6 +125,26 @@ def test_a_selection_on_the_grid_edge_extends_the_grid_until_inside_or_the_limit
     cells3 = cells2 + pl.extensions(sc, "locomotion_84", rows(cells2, loss), cells2)
     assert {c.hparams.get("learning_rate") for c in cells3 if c.algo == "sgd"} == {0.01, 0.1, 1.0, 10.0}
     assert all(c.algo != "sgd" for c in pl.extensions(sc, "locomotion_84", rows(cells3, loss), cells3))  # limit 2
+
+
+def test_a_resumed_study_selects_over_the_grids_extensions_too(tmp_path):
+    from codescape.study.runner import selection
+
+    sc = dataclasses.replace(scale("smoke"), learning_rates=(0.01, 0.1))
+    t = "locomotion_84"
+
+    def finish(cells):  # finished cells on disk, as an earlier run left them: SGD the better the larger its rate
+        for c in cells:
+            loss = -c.hparams["learning_rate"] if c.algo == "sgd" else 0.0
+            cio.save_json(cell_dir(tmp_path, c) / "cell.json", {"id": c.id, "spec": c.spec(), "status": "done",
+                                                                 "result": {"best_loss": loss}})
+
+    finish(pl.benchmark_cells(sc, t))
+    finish(pl.benchmark(sc, t, tmp_path))  # the extension wave: SGD at 1.0
+    sel = selection(tmp_path, sc, [t])
+    assert sel.get(t, "sgd")["hparams"] == {"learning_rate": 1.0}
+    eff = [c for c in pl.efficiency_cells(sc, [t], sel) if c.algo == "sgd"]
+    assert eff and all(c.hparams == {"learning_rate": 1.0} for c in eff)
 
 
 def test_only_names_the_valid_choices():

@@ -231,8 +231,8 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
         if not wave:
             break
         r1.update(_run_stage(root, "1/3 (grid extension)", wave, executor, prog, failed, budget, pack, on_done))
-    bench_ids = {c.id for t in tasks for c in pl.benchmark(sc, t, root)}
-    sel = pl.Selection([row for row in benchmark_rows(list(r1.values())) if row["id"] in bench_ids])
+    r1.update({c.id: load(root, c) for t in bench_tasks for c in pl.benchmark(sc, t, root) if is_done(root, c)})
+    sel = selection(root, sc, tasks)
     s2 = pl.stage2(sc, parts, tasks, sel)
     r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget, pack, on_done)
     s3 = pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
@@ -248,6 +248,13 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
         if commit:
             store.commit(results, f"Study {sc.name}: the report" if path is not None else f"Study {sc.name}: study.json")
     return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed, "report": path}
+
+
+def selection(root: Path, sc: Scale, tasks) -> pl.Selection:
+    """Each algorithm's selected setting per task over every finished cell of its benchmark
+    in ``root``, the grid's extensions included (however many runs they took)."""
+    return pl.Selection(benchmark_rows([load(root, c) for t in tasks for c in pl.benchmark(sc, t, root)
+                                        if is_done(root, c)]))
 
 
 def benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
