@@ -18,6 +18,7 @@ from codescape.study import plan as pl
 from codescape.study import run_study, scale
 from codescape.study import summarise as sm
 from codescape.study.cells import cell_dir
+from codescape.study.document import records, rows_of
 from codescape.study.report import write_report
 
 
@@ -225,15 +226,21 @@ def test_a_results_store_fills_as_cells_finish_and_a_rerun_from_it_computes_noth
     repo = tmp_path / "repo"
     subprocess.run(["git", "init", "-q", str(repo)], check=True)
     store = repo / "results"
-    only = ["locomotion_84", "benchmark", "designs"]
-    a = run_study(TINY, tmp_path / "a", only=only, progress=False, results=store, commit=True)
+    tiny = dataclasses.replace(TINY, exploration_task="locomotion_84", learning_rates=(0.01, 0.1))
+    only = ["locomotion_84", "benchmark", "designs", "exploration"]
+    a = run_study(tiny, tmp_path / "a", only=only, progress=False, results=store, commit=True)
     assert not a["failed"]
     assert len(list((store / "cells").rglob("cell.json"))) == len(a["cells"])
     assert not list(store.rglob("checkpoint.*")) and (store / "report.md").exists()
+    # the grid has finished: the store keeps the t-SNE's designs, those of each selected setting, alone
+    explored = {str(f.parent.relative_to(store / "cells")) for f in store.rglob("explored.npz")}
+    ran = {str(f.parent.relative_to(tmp_path / "a" / "cells")) for f in (tmp_path / "a").rglob("explored.npz")}
+    best = sm.select_best(rows_of(records(tmp_path / "a", pl.benchmark(tiny, "locomotion_84", tmp_path / "a"))))
+    assert explored == {c.id for c in pl.exploration_cells(tiny, tmp_path / "a", best)} and explored < ran
     log = subprocess.run(["git", "log", "--oneline"], cwd=repo, capture_output=True, text=True).stdout.splitlines()
     assert len(log) == len(a["cells"]) + 1  # one commit per finished cell, one for the report
     assert subprocess.run(["git", "status", "--porcelain"], cwd=repo, capture_output=True, text=True).stdout == ""
-    b = run_study(TINY, tmp_path / "b", only=only, progress=False, results=store)  # another machine, the store alone
+    b = run_study(tiny, tmp_path / "b", only=only, progress=False, results=store)  # another machine, the store alone
     assert sorted(b["cells"]) == sorted(a["cells"])
     for k, rec in a["cells"].items():  # taken from the store, not recomputed
         assert (tmp_path / "b" / "cells" / k / "cell.json").read_bytes() == (store / "cells" / k / "cell.json").read_bytes()
@@ -242,7 +249,7 @@ def test_a_results_store_fills_as_cells_finish_and_a_rerun_from_it_computes_noth
     assert f"All {len(a['cells'])} cells of the plan have finished." in (store / "report.md").read_text()
     kept = (store / "report.md").read_bytes()
     (tmp_path / "a" / "report.md").write_text("an older report")
-    run_study(TINY, tmp_path / "a", only=only, progress=False, results=store, report=False)
+    run_study(tiny, tmp_path / "a", only=only, progress=False, results=store, report=False)
     assert (store / "report.md").read_bytes() == kept  # a run without a report leaves the store's alone
 
 
@@ -391,6 +398,24 @@ def test_report_counts_time_step_designs_that_moved_on_another_build(smoke_study
     md = (root / "report.md").read_text()
     assert "1 of the 1 were computed at another commit or on another machine" in md
     assert "another machine: 1 cell;" in md or "another machine: 1 cell." in md  # the machines the cells ran on
+
+
+@pytest.mark.xdist_group("smoke")
+def test_the_store_packs_a_landscapes_regions_into_one_file_and_unpacks_them_as_they_were(smoke_study, tmp_path):
+    from codescape.study import store as st
+
+    cells, results, root = smoke_study / "cells", tmp_path / "store", tmp_path / "again"
+    marks = sorted(cells.glob("*/landscape/*/*/cell.json"))
+    assert marks
+    for m in marks:
+        st.export_cell(smoke_study, results, str(m.parent.relative_to(cells)), 0)
+    assert len(list(results.rglob("regions.npz"))) == len(marks) and not list(results.rglob("regions/*"))
+    assert st.import_cells(results, root) == len(marks)
+    for m in marks:
+        rel = m.parent.relative_to(smoke_study)
+        files = sorted(p.relative_to(smoke_study / rel) for p in (smoke_study / rel / "regions").iterdir())
+        assert files == sorted(p.relative_to(root / rel) for p in (root / rel / "regions").iterdir())
+        assert all((smoke_study / rel / f).read_bytes() == (root / rel / f).read_bytes() for f in files)
 
 
 @pytest.mark.xdist_group("smoke")

@@ -19,7 +19,7 @@ from .cells import Cell
 from .scales import PARTS, READINGS, TASKS, Scale
 
 __all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_cells", "benchmark", "extensions",
-           "timestep_cells",
+           "timestep_cells", "exploration_cells",
            "BASELINES", "VARIANTS", "ALGORITHMS", "TUNED"]
 
 #: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
@@ -135,6 +135,20 @@ def benchmark(scale: Scale, task: str, root=None) -> list[Cell]:
             break
         cells = cells + new
     return cells
+
+
+def exploration_cells(scale: Scale, root, best: dict) -> list[Cell]:
+    """The runs whose kept designs (``explored.npz``) the t-SNE reads: on the exploration
+    task, each algorithm at its selected setting (``best``: (task, algo) -> row, as
+    :class:`Selection`'s ``best``), the study's first seed."""
+    t = scale.exploration_task
+    out = []
+    for algo in ALGORITHMS:
+        b = best.get((t, algo))
+        if b is not None:
+            out += [c for c in benchmark(scale, t, root) if c.algo == algo and c.hparams == b["hparams"]
+                    and c.population == b["population"] and c.seed == scale.seeds[0]]
+    return out
 
 
 def ablation_cells(scale: Scale) -> list[Cell]:

@@ -233,6 +233,10 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
         r1.update(_run_stage(root, "1/3 (grid extension)", wave, executor, prog, failed, budget, pack, on_done))
     r1.update({c.id: load(root, c) for t in bench_tasks for c in pl.benchmark(sc, t, root) if is_done(root, c)})
     sel = selection(root, sc, tasks)
+    if results is not None and sc.exploration_task in bench_tasks \
+            and not {c.id for c in pl.benchmark(sc, sc.exploration_task, root)} & set(failed):
+        # the grid is final: the store keeps the kept designs of the selected settings only
+        store.prune_explored(results, [c.id for c in pl.exploration_cells(sc, root, sel.best)])
     s2 = pl.stage2(sc, parts, tasks, sel)
     r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget, pack, on_done)
     s3 = pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))

@@ -20,19 +20,13 @@ def tsne(root, sc, sel, figs):
 
     t = sc.exploration_task
     X, L, A = [], [], []
-    for algo in pl.ALGORITHMS:
-        best = sel.get((t, algo))
-        if best is None:
-            continue
-        cells = [c for c in pl.benchmark(sc, t, root) if c.algo == algo and c.hparams == best["hparams"]
-                 and c.population == best["population"] and c.seed == sc.seeds[0]]
-        for c in cells:
-            f = cell_dir(root, c) / "explored.npz"
-            if is_done(root, c) and f.exists():
-                z = cio.load_npz(f)
-                X.append(z["X"])
-                L.append(z["loss"])
-                A += [algo] * len(z["loss"])
+    for c in pl.exploration_cells(sc, root, sel):
+        f = cell_dir(root, c) / "explored.npz"
+        if is_done(root, c) and f.exists():
+            z = cio.load_npz(f)
+            X.append(z["X"])
+            L.append(z["loss"])
+            A += [c.algo] * len(z["loss"])
     if not X:
         return None
     X, L, A = np.concatenate(X), np.concatenate(L), np.asarray(A)

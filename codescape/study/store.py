@@ -9,8 +9,11 @@ report is built from, without checkpoints (:func:`compact_files`):
 
 * every cell: ``cell.json``, the run's ``config.json`` and ``best.npz``;
 * GC-PFO-family (variants included) and PFO runs: ``history.csv`` (the report's diagnostics figure);
-* runs of the study's first seed: ``explored.npz`` (the t-SNE uses that seed);
-* landscape cells: the regions (``regions/``, ``regions.csv``, ``means.npz``);
+* runs of the study's first seed: ``explored.npz`` (the t-SNE uses that seed); once the
+  benchmark grid has finished, :func:`prune_explored` drops those of the settings that
+  were not selected, which the t-SNE does not read;
+* landscape cells: ``regions.csv``, ``means.npz`` and the regions' spectra, the files of
+  ``regions/`` packed into one ``regions.npz`` (:func:`pack_regions`; importing unpacks it);
 * renderings: the GIF and the still.
 """
 
@@ -20,29 +23,51 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
+
 from .. import io as cio
 from .plan import ABLATIONS, VARIANTS
 
-__all__ = ["compact_files", "import_cells", "export_cell", "export_report", "commit"]
+__all__ = ["compact_files", "import_cells", "export_cell", "export_report", "prune_explored", "pack_regions",
+           "unpack_regions", "commit"]
 
 _GC_FAMILY = (*ABLATIONS, *VARIANTS)
 
 
+_PACKED = "regions.npz"  # a landscape cell's regions/ in the store
+
+
 def compact_files(cell_dir: Path, spec: dict, first_seed: int) -> list[Path]:
-    """The files of a finished cell that the store keeps (module docstring)."""
+    """The files of a finished cell that the store keeps as they are (module docstring;
+    a landscape's ``regions/`` is packed, not listed)."""
     keep = []
     for f in sorted(p for p in cell_dir.rglob("*") if p.is_file()):
         rel = f.relative_to(cell_dir)
         name = rel.parts[0]
         if name in ("cell.json", "config.json", "best.npz", "best.gif", "best.png"):
             keep.append(f)
-        elif spec["kind"] == "landscape" and name in ("regions", "regions.csv", "means.npz"):
+        elif spec["kind"] == "landscape" and name in ("regions.csv", "means.npz"):
             keep.append(f)
         elif name == "history.csv" and spec.get("algo") in _GC_FAMILY:
             keep.append(f)
         elif name == "explored.npz" and int(spec.get("seed", 0)) == int(first_seed):
             keep.append(f)
     return keep
+
+
+def pack_regions(regions: Path) -> dict[str, np.ndarray]:
+    """The per-region files ``r*.npz`` of a landscape's ``regions/`` as one set of arrays:
+    each field stacked over the regions, in file order, and ``region_file`` their names."""
+    files = sorted(Path(regions).glob("r*.npz"))
+    zs = [cio.load_npz(f) for f in files]
+    packed = {k: np.stack([z[k] for z in zs]) for k in (zs[0] if zs else {})}
+    return {"region_file": np.asarray([f.stem for f in files], dtype=str), **packed}
+
+
+def unpack_regions(packed: dict[str, np.ndarray], regions: Path) -> None:
+    """Write the per-region files of :func:`pack_regions`'s arrays into ``regions/``."""
+    for i, stem in enumerate(packed["region_file"]):
+        cio.save_npz(Path(regions) / f"{stem}.npz", **{k: v[i] for k, v in packed.items() if k != "region_file"})
 
 
 def import_cells(store: Path, root: Path) -> int:
@@ -56,7 +81,10 @@ def import_cells(store: Path, root: Path) -> int:
         if (dst / "cell.json").exists():
             continue
         for f in sorted(p for p in src.rglob("*") if p.is_file() and p.name != "cell.json"):
-            cio.atomic_write(dst / f.relative_to(src), f.read_bytes())
+            if f.name == _PACKED and f.parent == src:
+                unpack_regions(cio.load_npz(f), dst / "regions")
+            else:
+                cio.atomic_write(dst / f.relative_to(src), f.read_bytes())
         cio.atomic_write(dst / "cell.json", mark.read_bytes())
         n += 1
     return n
@@ -71,8 +99,23 @@ def export_cell(root: Path, store: Path, cell_id: str, first_seed: int) -> Path:
     for f in files:
         if f.name != "cell.json" or f.parent != src:
             cio.atomic_write(dst / f.relative_to(src), f.read_bytes())
+    if spec["kind"] == "landscape" and (src / "regions").is_dir():
+        cio.save_npz(dst / _PACKED, **pack_regions(src / "regions"))
     cio.atomic_write(dst / "cell.json", (src / "cell.json").read_bytes())
     return dst
+
+
+def prune_explored(store: Path, keep_ids) -> int:
+    """Remove from the store the ``explored.npz`` of every cell not in ``keep_ids`` (the
+    runs the t-SNE reads, :func:`~codescape.study.plan.exploration_cells`); returns how
+    many were removed. The study directory keeps its own."""
+    keep = {str(Path(i)) for i in keep_ids}
+    n = 0
+    for f in sorted((Path(store) / "cells").rglob("explored.npz")):
+        if str(f.parent.relative_to(Path(store) / "cells")) not in keep:
+            f.unlink()
+            n += 1
+    return n
 
 
 def export_report(root: Path, store: Path, report: bool = True) -> None:
