@@ -382,9 +382,9 @@ def _extension_rows(sc, root, tasks, sel) -> list[list]:
 
 def _time_table(doc, root, sc, parts, tasks, summary):
     """Compute minutes per task: the optimisation runs of stage 1, the landscape, stage 2, the rest."""
-    from .runner import best_designs
+    from .runner import best_designs, selection
 
-    sel = pl.Selection([r for t in tasks for r in rows_of(records(root, pl.benchmark(sc, t, root)))])
+    sel = selection(root, sc, tasks)
     runs = [c for c in pl.stage1(sc, parts, tasks) if c.kind == "optimize"]
     runs += [c for t in tasks for c in pl.benchmark(sc, t, root) if c.id not in {r.id for r in runs}]
     groups = {"runs (benchmark, ablation, readings)": runs,

@@ -11,8 +11,7 @@ from .. import io as cio
 from . import plan as pl
 from . import summarise as sm
 from .cells import cell_dir, is_done, load
-from .document import (COLOURS, NAMES, PAPER, best_config_records, panels, pct, plt_, population, records, rows_of,
-                       save)
+from .document import COLOURS, NAMES, PAPER, best_config_records, panels, pct, plt_, population, records, save
 from .scales import READINGS, TASKS
 
 def tsne(root, sc, sel, figs):
@@ -188,7 +187,9 @@ def readings(doc, root, sc, tasks, figs, summary, sel, init):
                  if iters <= 20 else ""))
         doc.table(["reading", "GC-PFO", "w/o P2", "w/o P3", "PFO", "GC-PFO - PFO (negative: GC-PFO better)"], rows)
         brow = []
-        sel_obj = pl.Selection([r for r in rows_of(records(root, pl.benchmark(sc, t, root)))])
+        from .runner import selection
+
+        sel_obj = selection(root, sc, [t])
         groups: dict = {}
         for c in pl.bounds_cells(sc, t, sel_obj):
             if is_done(root, c):
@@ -308,8 +309,8 @@ def timestep(doc, root, sc, tasks, rows_all, summary):
         src = cio.load_json(root / Path(c.extra["design"]).parent / "cell.json")
         recorded = src["result"]["best_loss"]
         if abs(recorded - losses["1"]) > 1e-9:
-            differs.append((abs(recorded - losses["1"]), str(Path(c.extra["design"]).parent), recorded, losses["1"],
-                            _compiled_for(src) != _compiled_for(rec)))
+            differs.append({"cell": str(Path(c.extra["design"]).parent), "recorded": recorded, "now": losses["1"],
+                            "other_build": _compiled_for(src) != _compiled_for(rec)})
     if not got:
         return
     factors = ["1", *(str(int(f)) for f in sc.timestep_factors)]
@@ -346,17 +347,18 @@ def timestep(doc, root, sc, tasks, rows_all, summary):
     doc.p("By mean loss: " + "; ".join(lines) + ".")
     n = sum(len(v) for by in got.values() for v in by.values())
     if differs:
-        big = max(differs)
+        differs.sort(key=lambda d: (abs(d["recorded"] - d["now"]), d["cell"]), reverse=True)
+        big = differs[0]
         doc.p(f"The dt column evaluates each design again with the code of this check. For {len(differs)} of {n} designs "
-              f"it differs from the confirmed best its run recorded by more than 1e-9; the largest is {big[0]:.3g} "
-              f"({big[1]}: {big[2]:.6g} recorded, {big[3]:.6g} now). The benchmark tables keep the recorded values. "
+              f"it differs from the confirmed best its run recorded by more than 1e-9; the largest is "
+              f"{abs(big['recorded'] - big['now']):.3g} ({big['cell']}: {big['recorded']:.6g} recorded, "
+              f"{big['now']:.6g} now). The benchmark tables keep the recorded values. "
               "Both are float64 evaluations of the same design: a chaotic gait turns a last-bit difference between two "
-              f"compiled programs into a different loss. {sum(m[4] for m in differs)} of the {len(differs)} were "
+              f"compiled programs into a different loss. {sum(d['other_build'] for d in differs)} of the {len(differs)} were "
               "computed at another commit or on another machine than their run (the records' git_commit, platform, "
               "cpu and cpu_features); XLA compiles for the CPU it runs on, so the same code and versions can round "
               "differently on two machines.")
-    summary["timestep_recorded_differs"] = [{"cell": m[1], "recorded": m[2], "now": m[3], "other_build": m[4]}
-                                            for m in sorted(differs)[::-1]]
+    summary["timestep_recorded_differs"] = differs
     rows = []
     for t, by in out.items():
         if t not in init or "gc-pfo" not in by:
