@@ -68,6 +68,13 @@ def run_python(code: str, devices: int = 1, timeout: int = 600) -> str:
     return r.stdout
 
 
+#: xdist groups of the tests that compile one manipulation task's programs at its small settings
+#: (``TaskInfo.small``, batch 16): a group runs on one worker, one test after another, so that
+#: the persistent cache hands each program on instead of both workers compiling it at once.
+#: Manipulation_216's tests join the smoke study, which compiles its programs too.
+GROUPS = {"manipulation_216": "smoke", "manipulation_320": "manipulation_320"}
+
+
 def pytest_collection_modifyitems(config, items):
     """Longest first: the smoke study's and the Ray cluster's groups lead, so that on
     two workers neither ends up as the tail of the run."""

@@ -23,7 +23,9 @@ from codescape.study.ray_executor import RayExecutor  # noqa: E402
 
 pytestmark = pytest.mark.xdist_group("ray")
 
-TINY = dataclasses.replace(scale("smoke"), name="tiny", seeds=(0,), learning_rates=(0.1,), evo_sigmas=(0.3,))
+# no exploration designs kept (smoke keeps them on Locomotion_84): a run that keeps them is never packed
+TINY = dataclasses.replace(scale("smoke"), name="tiny", seeds=(0,), learning_rates=(0.1,), evo_sigmas=(0.3,),
+                           exploration_keep=0)
 ONLY = ["locomotion_84", "benchmark"]
 
 

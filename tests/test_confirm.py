@@ -124,7 +124,7 @@ def test_diagnostics_on_a_rank_one_gradient_field():
     X = jnp.asarray(np.random.default_rng(0).uniform(-0.5, 0.5, (P * R, n)), jnp.float32)
     G = 2 * (X @ u)[:, None] * u[None]  # the gradient of (u . x)^2: rank one
     L = (X @ u) ** 2
-    new = a.tell(state, X, L, G)
+    new = optim.jitted(a, "tell")(state, X, L, G)
     d = {k: np.asarray(v) for k, v in a.diagnostics(new).items()}
     np.testing.assert_allclose(d["ed"], 1.0, rtol=1e-5)
     np.testing.assert_allclose(d["lam_max"], n, rtol=1e-4)
@@ -145,7 +145,7 @@ def test_frozen_regions_are_counted_and_isotropic_fallback_moves_them():
     L, G = jnp.zeros(P), jnp.zeros((P, n))
     for zero_grad, moves in (("keep", False), ("isotropic", True)):
         a = optim.make("gc-pfo", population=P, particles=P, iterations=5, zero_grad=zero_grad)
-        new = a.tell(a.init(jax.random.PRNGKey(0), n), X, L, G)
+        new = optim.jitted(a, "tell")(a.init(jax.random.PRNGKey(0), n), X, L, G)
         assert float(a.diagnostics(new)["frozen"][0]) == 1.0
         assert bool(np.any(np.abs(np.asarray(new.x) - 0.1) > 1e-3)) == moves
 

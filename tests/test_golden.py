@@ -15,6 +15,7 @@ import jax
 import numpy as np
 import pytest
 
+from conftest import GROUPS
 from golden_cases import CASES, machine
 from make_golden import compute
 
@@ -23,8 +24,20 @@ GOLDEN = np.load(__import__("pathlib").Path(__file__).parent / "data" / "golden.
 SAME_KERNELS = str(GOLDEN["jax_version"]) == jax.__version__ and str(GOLDEN.get("machine", "")) == machine()
 
 
-@pytest.mark.parametrize("dtype", ["float32", "float64"])
-@pytest.mark.parametrize("name", sorted(CASES))
+def _case(name, dtype):
+    """Manipulation_320's float64 gradient (35 s of compiling, on the engine that Manipulation_216's
+    float64 case holds fixed) runs with ``-m slow``; the manipulation cases run in the xdist group
+    of the other tests that compile their programs (``conftest.GROUPS``), one after another, so
+    that each program compiles once."""
+    if (name, dtype) == ("manipulation_320", "float64"):
+        return pytest.param(name, dtype, marks=pytest.mark.slow)
+    return pytest.param(name, dtype, marks=[pytest.mark.xdist_group(GROUPS[name])] if name in GROUPS else [])
+
+
+PARAMS = [_case(n, d) for n in sorted(CASES) for d in ("float32", "float64")]
+
+
+@pytest.mark.parametrize("name, dtype", PARAMS)
 def test_numerics_unchanged(name, dtype):
     with jax.enable_x64(dtype == "float64"):
         got = compute(name, dtype)

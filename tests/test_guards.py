@@ -34,7 +34,7 @@ def test_huge_gradients_neither_overflow_the_norm_nor_the_covariance(grad_norm):
     big = G * 2.0**83  # about 1e25
     assert not np.isfinite(float(jnp.sum(big[0] ** 2)))  # the unscaled norm would overflow
     state = a.init(jax.random.PRNGKey(0), N)
-    got, want = a.tell(state, X, L, big), a.tell(state, X, L, G)
+    got, want = optim.jitted(a, "tell")(state, X, L, big), optim.jitted(a, "tell")(state, X, L, G)
     assert np.all(np.isfinite(np.asarray(got.x)))
     assert np.all(np.asarray(got.diag["frozen"]) == 0) and np.all(np.isfinite(np.asarray(got.diag["lam_max"])))
     # unit: scale-free, bit for bit; raw: eps of Eq. (5) is negligible against eigenvalues of 1e50
@@ -51,7 +51,7 @@ def test_a_gradient_with_some_non_finite_entries_counts_as_missing():
     a = optim.make("gc-pfo", population=R * P, particles=P, iterations=5)
     state = a.init(jax.random.PRNGKey(0), N)
     for grads in (bad, San):  # told raw or sanitised, the region sees no gradient at all: frozen
-        new = a.tell(state, X, L, grads)
+        new = optim.jitted(a, "tell")(state, X, L, grads)
         assert np.asarray(new.diag["frozen"]).tolist() == [0.0, 1.0]
         assert np.all(np.isfinite(np.asarray(new.x)))
 
@@ -63,7 +63,7 @@ def test_a_move_that_is_not_finite_is_refused_and_counted(algo):
     a = optim.make(algo, population=R * P, particles=P, iterations=5, sigma=3e38, bounds="evaluate-clipped")
     X, L, G = _inputs()
     state = a.init(jax.random.PRNGKey(0), N)
-    new = a.tell(state, X, L, G)
+    new = optim.jitted(a, "tell")(state, X, L, G)
     x = np.asarray(new.x).reshape(R, P, N)
     assert np.all(np.isfinite(x))
     refused = np.asarray(new.diag["nonfinite"])

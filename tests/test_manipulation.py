@@ -11,7 +11,7 @@ from codescape import tasks
 from codescape.tasks.base import CustomTask
 from codescape.physics import ladder
 
-from conftest import TOL
+from conftest import GROUPS, TOL
 
 def _frames(t, every):
     """The frame count that records every ``every`` steps."""
@@ -75,6 +75,7 @@ def test_sub_batched_loss_and_value_and_grad_equal_one_batch(rng):
         tasks.make("manipulation_216", loss_sub_batch=-1)
 
 
+@pytest.mark.xdist_group(GROUPS["manipulation_216"])
 def test_gradients_match_finite_differences(x64, rng):
     """Central differences in float64, all in one batch of 16 designs on the task's small
     settings (the golden test's value-and-grad program)."""

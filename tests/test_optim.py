@@ -86,7 +86,7 @@ def test_perturbations_lie_in_gradient_subspace(algo, rng):
     X = jnp.asarray(np.tile(x0, (R * P, 1)))
     G = jnp.asarray(np.tile(G1, (R, 1)))
     L = jnp.asarray(np.tile(np.asarray(jax.vmap(loss)(jnp.asarray(pts))), R))
-    new = a.tell(state, X, L, G if a.uses_grad else None)
+    new = optim.jitted(a, "tell")(state, X, L, G if a.uses_grad else None)
     steps = np.asarray(new.x).reshape(-1, n) - x0
     cov = steps.T @ steps / steps.shape[0]
     if algo == "gc-pfo":
@@ -147,9 +147,9 @@ def test_covariance_ignores_failed_particles(rng):
     L = jnp.zeros(P)
     bad_L = L.at[3].set(jnp.nan)
     bad_G = G.at[3].set(jnp.nan)
-    s1 = a.tell(state, X, bad_L, bad_G)
+    s1 = optim.jitted(a, "tell")(state, X, bad_L, bad_G)
     assert np.all(np.isfinite(np.asarray(s1.x)))
-    s2 = a.tell(state, X, bad_L, G.at[3].set(0.0))
+    s2 = optim.jitted(a, "tell")(state, X, bad_L, G.at[3].set(0.0))
     assert_close(s1.x, s2.x)
 
 

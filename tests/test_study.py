@@ -153,7 +153,7 @@ def test_only_names_the_valid_choices():
         pl.parse_only(["benchmarks"], scale("smoke"))
     with pytest.raises(ValueError, match="smoke, laptop, paper"):
         scale("huge")
-    parts, tasks = pl.parse_only(["ablation,locomotion_155"], scale("smoke"))
+    parts, tasks = pl.parse_only(["ablation,locomotion_155"], scale("laptop"))
     assert parts == ("ablation",) and tasks == ("locomotion_155",)
 
 
@@ -353,7 +353,7 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     for fig in ("benchmark", "efficiency", "exploration_tsne", "ablation", "eigenspectrum", "dimensionality",
                 "coupling", "landscape_readings", "gcpfo_diagnostics"):
         assert (out / "figures" / f"{fig}.png").stat().st_size > 1000, fig
-    for t in ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320"):
+    for t in ("locomotion_84", "manipulation_216"):  # the smoke scale's tasks: one of each kind
         assert f"| {t} |" in md  # the benchmark and margin tables
         assert list((out / "cells" / t / "render").rglob("best.gif")), t
     for heading in ("Deviations from the paper's protocol", "Headline", "codescape's own variant", "Why the literal algorithm loses here",
@@ -362,10 +362,10 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
                     "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration"):
         assert heading in md, heading
     s = json.loads((out / "summary.json").read_text())
-    assert set(s["benchmark"]) == {"locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320"}
+    assert set(s["benchmark"]) == {"locomotion_84", "manipulation_216"}
     assert set(s["patterns"]["locomotion_84"]) == {"raw", "unit", "clipped"}
     # the time-step check: every algorithm's best design on the tasks with a refinement, at dt and dt / 2
-    assert set(s["timestep"]) == {"locomotion_84", "locomotion_155"}
+    assert set(s["timestep"]) == {"locomotion_84"}
     assert all(set(v["losses"]) == {"1", "2"} for v in s["timestep"]["locomotion_84"].values())
     assert set(s["timestep"]["locomotion_84"]) == set(s["benchmark"]["locomotion_84"]["improvement"])
     at_dt = s["timestep"]["locomotion_84"]["gc-pfo"]["margin"]["1"]  # at the task's own step: the headline's margin
@@ -374,7 +374,7 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     assert not json.loads((out / "failed.json").read_text())
     # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
     assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md
-    assert md.count("95% CI") >= 3 * 3 * 4 and set(s["patterns"]["locomotion_84"]["raw"]["verdict"]) == {"1", "2", "3"}
+    assert md.count("95% CI") >= 3 * 3 * len(s["benchmark"]) and set(s["patterns"]["locomotion_84"]["raw"]["verdict"]) == {"1", "2", "3"}
     assert s["grid_extensions"] and "Every extension:" in md  # smoke's 2-value grids: every selection is an edge
     rates = {float(d.name.split("=")[1]) for d in (out / "cells" / "locomotion_84" / "sgd").iterdir()}
     assert rates - {0.01, 0.1}, "no extended learning rate ran"

@@ -24,7 +24,7 @@ def _tell(G, L=None, X=None, **kw):
     X = jnp.zeros((R * P, N)) if X is None else X
     L = jnp.zeros(R * P) if L is None else L
     state = a.init(jax.random.PRNGKey(0), N)
-    new = a.tell(state, X, L, G if a.uses_grad else None)
+    new = optim.jitted(a, "tell")(state, X, L, G if a.uses_grad else None)
     return np.asarray(new.x).reshape(R, P, N) - np.asarray(X).reshape(R, P, N), new
 
 
@@ -153,7 +153,7 @@ def test_a_dead_region_is_reseeded_from_the_best_particles(rng, algo):
     kw = dict(L=jnp.asarray(L), X=jnp.asarray(X))
     a = optim.make(algo, population=R * P, particles=P, iterations=5, sigma=SIGMA, dead="reseed")
     assert "reseeded" in a.diagnostic_names
-    new = a.tell(a.init(jax.random.PRNGKey(0), N), jnp.asarray(X), jnp.asarray(L), jnp.asarray(G) if a.uses_grad else None)
+    new = optim.jitted(a, "tell")(a.init(jax.random.PRNGKey(0), N), jnp.asarray(X), jnp.asarray(L), jnp.asarray(G) if a.uses_grad else None)
     x = np.asarray(new.x).reshape(R, P, N)
     assert np.asarray(new.diag["reseeded"]).tolist() == [1.0, 0.0]
     np.testing.assert_allclose(x[0].mean(), 0.5, atol=3 * SIGMA / np.sqrt(P * N))

@@ -137,28 +137,29 @@ LAPTOP = Scale(
     render_frames=60,
 )
 
+_SMOKE_TASKS = ("locomotion_84", "manipulation_216")
+
 SMOKE = Scale(
     name="smoke",
-    # the tasks' own small configurations (TaskInfo.small), which the registry tests use too
-    tasks={
-        "locomotion_84": {"steps": 100},
-        "locomotion_155": {"steps": 100},
-        "manipulation_216": {"steps": 60, "n_envs": 2},
-        "manipulation_320": {"steps": 60, "n_envs": 2},
-    },
-    budget=_per_task(48),
-    population=_per_task(16),
+    # one task of each kind (most of its time is compiling each task's programs), at the tasks'
+    # own small configurations (TaskInfo.small), which the registry and golden tests use too;
+    # every part runs on them: the exploration and the ablation on Locomotion_84
+    tasks={"locomotion_84": {"steps": 100}, "manipulation_216": {"steps": 60, "n_envs": 2}},
+    budget={t: 48 for t in _SMOKE_TASKS},
+    population={t: 16 for t in _SMOKE_TASKS},
     particles=8,
     seeds=(0,),
     learning_rates=(0.01, 0.1),
     evo_sigmas=(0.2, 0.4),
-    evo_populations=_per_task((16,)),  # one batch shape for every algorithm: one compilation per task
+    evo_populations={t: (16,) for t in _SMOKE_TASKS},  # one batch shape for every algorithm: one compilation per task
     grid_extensions=1,
     efficiency_factor=2,
     efficiency_seeds=(0,),
+    exploration_task="locomotion_84",
     exploration_keep=4,
+    ablation_task="locomotion_84",
     landscape_regions=3,
-    landscape_samples=_per_task(16),
+    landscape_samples={t: 16 for t in _SMOKE_TASKS},
     init_designs=4,
     render_frames=8,
     slice_grid=4,  # 16 points: the same batch shape as the populations
