@@ -136,7 +136,7 @@ def _inside_other_finger(t, fingers):
     return count
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", [pytest.param(NAMES[0], marks=pytest.mark.slow), *NAMES[1:]])
 def test_no_particle_inside_the_other_finger(name, rng):
     t = tasks.make(name, n_envs=2, steps=600)
     X = [rng.uniform(-1, 1, t.dim) for _ in range(20)] + [np.sign(rng.uniform(-1, 1, t.dim)) for _ in range(20)]

@@ -157,7 +157,7 @@ def test_batch_equals_loop_and_vmap(rng):
     batch = t.batch_loss(X)
     loss, grad = jax.jit(t.loss), jax.jit(jax.grad(t.loss))  # one design at a time, each compiled once
     loop = jnp.stack([loss(x) for x in X])
-    vm = jax.vmap(t.loss)(X)
+    vm = jax.jit(jax.vmap(t.loss))(X)
     assert_close(batch, loop)
     assert_close(vm, loop)
     vals, grads = t.batch_value_and_grad(X)

@@ -166,13 +166,15 @@ def test_same_seed_same_result():
 @pytest.mark.parametrize("algo, restarts", [("gc-pfo", False), ("cma-es", True), ("ga", False), ("adam", True)])
 def test_resume_after_kill_equals_uninterrupted(tmp_path, algo, restarts):
     task = tasks.make("locomotion_84", steps=60)
-    kw = dict(budget=900, seed=5, population=100, restarts=restarts, patience=2, max_restart_iterations=4)
+    # one chunk length for the three runs: one compiled program
+    kw = dict(budget=900, seed=5, population=100, restarts=restarts, patience=2, max_restart_iterations=4,
+              checkpoint_every=2)
     full = cs.optimize(task, algo, **kw)
     out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):
-        cs.optimize(task, algo, out=out, checkpoint_every=2, stop_after=5, **kw)
+        cs.optimize(task, algo, out=out, stop_after=5, **kw)
     assert (out / "checkpoint.npz").exists() and (out / "config.json").exists()
-    resumed = cs.optimize(task, algo, out=out, resume=True, checkpoint_every=2, **kw)
+    resumed = cs.optimize(task, algo, out=out, resume=True, **kw)
     assert resumed.evaluations == full.evaluations == 900
     np.testing.assert_array_equal(resumed.best_x, full.best_x)
     assert resumed.column("iter_best_loss").tolist() == full.column("iter_best_loss").tolist()
@@ -190,11 +192,11 @@ def test_a_checkpoint_of_older_code_resumes_the_same(tmp_path):
     space = tasks.DesignSpace(-np.ones(6), np.ones(6), np.arange(6) < 3)
     task = tasks.custom(lambda x: jnp.sum(jnp.sin(3 * x) + x**2), space, name="bumpy")
     kw = dict(budget=800, seed=5, population=100, restarts=True, patience=1, max_restart_iterations=3,
-              loss_scaling="standardize")
+              loss_scaling="standardize", checkpoint_every=2)
     full = cs.optimize(task, "gc-pfo", **kw)
     out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):
-        cs.optimize(task, "gc-pfo", out=out, checkpoint_every=2, stop_after=5, **kw)
+        cs.optimize(task, "gc-pfo", out=out, stop_after=5, **kw)
     z = cs.io.load_npz(out / "checkpoint.npz")
     from codescape.optim.pfo import SWITCHES
 
@@ -202,7 +204,7 @@ def test_a_checkpoint_of_older_code_resumes_the_same(tmp_path):
     assert all(k in z for k in newer)
     cs.io.save_npz(out / "checkpoint.npz", **{k: v for k, v in z.items() if k not in newer})
     assert cs.io.load_json(out / "checkpoint.json")["restart_idx"] >= 1
-    resumed = cs.optimize(task, "gc-pfo", out=out, resume=True, checkpoint_every=2, **kw)
+    resumed = cs.optimize(task, "gc-pfo", out=out, resume=True, **kw)
     assert resumed.column("iter_best_loss").tolist() == full.column("iter_best_loss").tolist()
     assert resumed.column("restart").tolist() == full.column("restart").tolist()
     np.testing.assert_array_equal(resumed.best_x, full.best_x)

@@ -48,7 +48,8 @@ def test_finite_losses_and_gradients_and_batch_equals_loop(name, rng):
     assert np.all(np.isfinite(np.asarray(L))) and np.all(np.isfinite(np.asarray(G)))
     assert np.any(np.asarray(G) != 0)
     assert_close(t.batch_loss(X), L)
-    loop = np.array([float(jax.jit(t.loss)(x)) for x in X])
+    loss = jax.jit(t.loss)  # one design at a time, compiled once
+    loop = np.array([float(loss(x)) for x in X])
     np.testing.assert_allclose(loop, np.asarray(L), rtol=1e-4, atol=1e-5)
 
 

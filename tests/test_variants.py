@@ -167,13 +167,13 @@ def test_options_on_a_task_run_resume_and_stay_finite(tmp_path):
     task = tasks.make("locomotion_84", steps=60)
     opts = dict(step="sqrt", grad_norm="clip", shrinkage=0.5, grad_step=0.3, trust=0.5, dead="reseed",
                 loss_scaling="standardize")
-    kw = dict(budget=900, seed=5, population=100, **opts)
+    kw = dict(budget=900, seed=5, population=100, checkpoint_every=2, **opts)  # one chunk length: one program
     full = cs.optimize(task, "gc-pfo", **kw)
     assert np.isfinite(full.best_loss) and np.all(np.isfinite(np.asarray(full.state.x)))
     out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):
-        cs.optimize(task, "gc-pfo", out=out, checkpoint_every=2, stop_after=5, **kw)
-    resumed = cs.optimize(task, "gc-pfo", out=out, resume=True, checkpoint_every=2, **kw)
+        cs.optimize(task, "gc-pfo", out=out, stop_after=5, **kw)
+    resumed = cs.optimize(task, "gc-pfo", out=out, resume=True, **kw)
     assert resumed.column("iter_best_loss").tolist() == full.column("iter_best_loss").tolist()
     np.testing.assert_array_equal(resumed.best_x, full.best_x)
 
