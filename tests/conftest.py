@@ -75,6 +75,11 @@ def run_python(code: str, devices: int = 1, timeout: int = 600) -> str:
 GROUPS = {"manipulation_216": "smoke", "manipulation_320": "manipulation_320"}
 
 
+def grouped(name, *values):
+    """``pytest.param(name, *values)`` in task ``name``'s group of :data:`GROUPS`, if it has one."""
+    return pytest.param(name, *values, marks=[pytest.mark.xdist_group(GROUPS[name])] if name in GROUPS else [])
+
+
 def pytest_collection_modifyitems(config, items):
     """Longest first: the smoke study's and the Ray cluster's groups lead, so that on
     two workers neither ends up as the tail of the run."""

@@ -15,7 +15,7 @@ import jax
 import numpy as np
 import pytest
 
-from conftest import GROUPS
+from conftest import grouped
 from golden_cases import CASES, machine
 from make_golden import compute
 
@@ -31,7 +31,7 @@ def _case(name, dtype):
     that each program compiles once."""
     if (name, dtype) == ("manipulation_320", "float64"):
         return pytest.param(name, dtype, marks=pytest.mark.slow)
-    return pytest.param(name, dtype, marks=[pytest.mark.xdist_group(GROUPS[name])] if name in GROUPS else [])
+    return grouped(name, dtype)
 
 
 PARAMS = [_case(n, d) for n in sorted(CASES) for d in ("float32", "float64")]

@@ -11,7 +11,7 @@ import pytest
 import codescape as cs
 from codescape import optim, tasks
 
-from conftest import GROUPS, assert_close
+from conftest import assert_close, grouped
 
 #: the paper's Table I: (morphology, control) per task
 PAPER_DIMS = {"locomotion_84": (72, 12), "locomotion_155": (122, 33), "manipulation_216": (200, 16),
@@ -39,8 +39,7 @@ def test_dims_groups_and_metadata(name):
         t.vg_sub_batch = 3
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=[pytest.mark.xdist_group(GROUPS[n])] if n in GROUPS else [])
-                                  for n in tasks.names()])
+@pytest.mark.parametrize("name", [grouped(n) for n in tasks.names()])
 def test_finite_losses_and_gradients_and_batch_equals_loop(name, rng):
     t = small(name)
     X = jnp.asarray(rng.uniform(-1, 1, (16, t.dim)), jnp.float32)  # the smoke study's batch: one compilation

@@ -137,14 +137,14 @@ LAPTOP = Scale(
     render_frames=60,
 )
 
-_SMOKE_TASKS = ("locomotion_84", "manipulation_216")
+# one task of each kind (most of the smoke study's time is compiling each task's programs), at the
+# tasks' own small configurations (TaskInfo.small), which the registry and golden tests use too;
+# every part runs on them: the exploration and the ablation on Locomotion_84
+_SMOKE_TASKS = {"locomotion_84": {"steps": 100}, "manipulation_216": {"steps": 60, "n_envs": 2}}
 
 SMOKE = Scale(
     name="smoke",
-    # one task of each kind (most of its time is compiling each task's programs), at the tasks'
-    # own small configurations (TaskInfo.small), which the registry and golden tests use too;
-    # every part runs on them: the exploration and the ablation on Locomotion_84
-    tasks={"locomotion_84": {"steps": 100}, "manipulation_216": {"steps": 60, "n_envs": 2}},
+    tasks=_SMOKE_TASKS,
     budget={t: 48 for t in _SMOKE_TASKS},
     population={t: 16 for t in _SMOKE_TASKS},
     particles=8,
