@@ -36,8 +36,8 @@ from codescape import io as cio
 from codescape import tasks
 from codescape.study.plan import VARIANTS
 from codescape.study.scales import LAPTOP, TASKS
-from codescape.study.sections import WHY
-from codescape.study.summarise import improvement, margin
+from codescape.study.summary.landscape import WHY
+from codescape.study.definitions import improvement, margin
 from codescape.study.variant import held_out
 
 TUNING_SEEDS = (0, 1, 2, 3, 4)

@@ -40,13 +40,21 @@ def test_no_file_over_about_400_lines():
     assert not long, long
 
 
-def test_no_import_cycle_at_import_time():
+def test_no_function_over_100_lines():
+    long = [f"{f.relative_to(ROOT)}: {n.name} ({n.end_lineno - n.lineno + 1} lines)" for f in FILES
+            for n in ast.walk(ast.parse(f.read_text()))
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.end_lineno - n.lineno + 1 > 100]
+    assert not long, long
+
+
+def test_no_import_cycle():
+    """No circle between modules, counting the imports inside functions too (layers import only downwards)."""
     mods = {_module(f): f for f in FILES}
     graph = {}
     for m, f in mods.items():
         deps = set()
         for base, names, lazy in _imports(f):
-            if lazy or not base.startswith("codescape"):
+            if not base.startswith("codescape"):
                 continue
             for n in names or [""]:
                 cand = f"{base}.{n}" if n else base
@@ -70,6 +78,15 @@ def test_no_import_cycle_at_import_time():
 
     cycles = [c for m in graph if (c := cycle_from(m))]
     assert not cycles, cycles[:3]
+
+
+def test_the_study_runner_does_not_import_the_report():
+    """The run side (plan, cells, runner, store, executors) never imports the summary or the documents."""
+    run_side = ["plan", "tuning", "cells", "packing", "runner", "store", "ray_executor", "scales"]
+    for name in run_side:
+        for base, names, _ in _imports(ROOT / "study" / f"{name}.py"):
+            targets = [base] + [f"{base}.{n}" for n in names]
+            assert not any(t.startswith(("codescape.study.summary", "codescape.study.documents")) for t in targets), name
 
 
 def test_nothing_reaches_a_private_name_of_another_package():

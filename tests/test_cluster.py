@@ -17,7 +17,7 @@ ray = pytest.importorskip("ray")
 psutil = pytest.importorskip("psutil")
 
 from codescape.study import plan as pl  # noqa: E402
-from codescape.study import run_study, scale  # noqa: E402
+from codescape.study import reproduce, run_study, scale  # noqa: E402
 from codescape.study.cells import cell_dir  # noqa: E402
 from codescape.study.ray_executor import RayExecutor  # noqa: E402
 
@@ -46,12 +46,12 @@ def cluster():
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     out = tmp_path_factory.mktemp("inproc")
-    return _numbers(run_study(TINY, out, only=ONLY, progress=False, report=False)["cells"])
+    return _numbers(run_study(TINY, out, only=ONLY, progress=False)["cells"])
 
 
 def test_ray_study_equals_in_process_cell_for_cell(cluster, reference, tmp_path):
     ex = RayExecutor(storage="shared")
-    r = run_study(TINY, tmp_path, only=ONLY, executor=ex, progress=False, report=False)
+    r = run_study(TINY, tmp_path, only=ONLY, executor=ex, progress=False)
     assert not r["failed"] and ex.slots == 2  # two CPUs, one per cell: two cells at once (the ETA's divisor)
     assert _numbers(r["cells"]) == reference
     for k in reference:  # every file the run directory holds is in the study directory
@@ -65,7 +65,7 @@ def test_a_whole_study_on_ray_without_shared_storage(cluster, reference, tmp_pat
     """Every stage (benchmark, landscape, efficiency, the renders and time-step checks that
     read another cell's best design) on workers that share nothing with the driver (``stream`` storage)."""
     only = ["locomotion_84", "benchmark", "efficiency", "landscape", "designs"]
-    r = run_study(TINY, tmp_path, only=only, executor=RayExecutor(storage="stream"), progress=False)
+    r = reproduce(TINY, tmp_path, only=only, executor=RayExecutor(storage="stream"), progress=False)
     assert not r["failed"] and json.loads((tmp_path / "failed.json").read_text()) == {}
     got = _numbers(r["cells"])
     assert {k: got[k] for k in reference} == reference  # the benchmark, cell for cell as in-process
@@ -98,8 +98,8 @@ def test_packing_groups_seeds_and_one_numeric_hyperparameter():
 
 def test_a_packed_study_is_the_same_in_process_and_on_ray(cluster, tmp_path):
     sc = dataclasses.replace(TINY, name="tiny-pack", learning_rates=(0.01, 0.1))  # SGD and Adam pack 2 runs each
-    a = run_study(sc, tmp_path / "a", only=ONLY, progress=False, report=False, pack=4)
-    b = run_study(sc, tmp_path / "b", only=ONLY, executor=RayExecutor(), progress=False, report=False, pack=4)
+    a = run_study(sc, tmp_path / "a", only=ONLY, progress=False, pack=4)
+    b = run_study(sc, tmp_path / "b", only=ONLY, executor=RayExecutor(), progress=False, pack=4)
     assert not a["failed"] and not b["failed"]
     assert _numbers(a["cells"]) == _numbers(b["cells"])
     packed = [rec for rec in a["cells"].values() if "packed_in" in rec]
@@ -109,7 +109,7 @@ def test_a_packed_study_is_the_same_in_process_and_on_ray(cluster, tmp_path):
 def test_a_raising_cell_is_retried_then_recorded_while_the_rest_finish(cluster, tmp_path):
     bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # GC-PFO and PFO cells raise
     ex = RayExecutor(retries=2, backoff=0.05)
-    r = run_study(bad, tmp_path, only=ONLY, executor=ex, progress=False, report=False)
+    r = run_study(bad, tmp_path, only=ONLY, executor=ex, progress=False)
     assert {v["spec"]["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo", *pl.VARIANTS}
     assert all(v["attempts"] == 3 and "multiple of particles" in v["error"] for v in r["failed"].values())
     tb = next(iter(r["failed"].values()))["traceback"]
@@ -133,7 +133,7 @@ def test_a_killed_worker_s_cell_is_rerun_and_the_study_finishes_the_same(cluster
     killer = threading.Thread(target=_kill_first_running_cell, args=(flag, stop))
     killer.start()
     try:
-        r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(), progress=False, report=False)
+        r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(), progress=False)
     finally:
         stop.set()
         killer.join()
@@ -144,13 +144,13 @@ def test_a_killed_worker_s_cell_is_rerun_and_the_study_finishes_the_same(cluster
 
 def test_a_killed_driver_s_study_resumes_without_redoing_finished_cells(cluster, reference, tmp_path):
     with pytest.raises(KeyboardInterrupt):
-        run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(max_in_flight=1), progress=False, report=False,
+        run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(max_in_flight=1), progress=False,
                   stop_after=3)
     parts, tasks = pl.parse_only(ONLY, TINY)
     done = [c for c in pl.stage1(TINY, parts, tasks) if (cell_dir(tmp_path, c) / "cell.json").exists()]
     assert len(done) == 3
     stamps = {c.id: (cell_dir(tmp_path, c) / "cell.json").stat().st_mtime_ns for c in done}
-    r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(), progress=False, report=False)
+    r = run_study(TINY, tmp_path, only=ONLY, executor=RayExecutor(), progress=False)
     assert _numbers(r["cells"]) == reference
     for c in done:
         assert (cell_dir(tmp_path, c) / "cell.json").stat().st_mtime_ns == stamps[c.id]

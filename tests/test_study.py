@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -14,12 +15,11 @@ import numpy as np
 import pytest
 
 from codescape import io as cio
+from codescape.study import definitions as sm
 from codescape.study import plan as pl
-from codescape.study import run_study, scale
-from codescape.study import summarise as sm
-from codescape.study.cells import cell_dir
-from codescape.study.document import records, rows_of
-from codescape.study.report import write_report
+from codescape.study import reproduce, run_study, scale
+from codescape.study.cells import OnDisk, cell_dir
+from codescape.study.documents import report as write_report
 
 
 def _row(algo, hp, seed, loss, task="t", pop=10):
@@ -129,8 +129,6 @@ def test_a_selection_on_the_grid_edge_extends_the_grid_until_inside_or_the_limit
 
 
 def test_a_resumed_study_selects_over_the_grids_extensions_too(tmp_path):
-    from codescape.study.runner import selection
-
     sc = dataclasses.replace(scale("smoke"), learning_rates=(0.01, 0.1))
     t = "locomotion_84"
 
@@ -141,8 +139,8 @@ def test_a_resumed_study_selects_over_the_grids_extensions_too(tmp_path):
                                                                  "result": {"best_loss": loss}})
 
     finish(pl.benchmark_cells(sc, t))
-    finish(pl.benchmark(sc, t, tmp_path))  # the extension wave: SGD at 1.0
-    sel = selection(tmp_path, sc, [t])
+    finish(pl.benchmark(sc, t, OnDisk(tmp_path)))  # the extension wave: SGD at 1.0
+    sel = pl.selection(sc, [t], OnDisk(tmp_path))
     assert sel.get(t, "sgd")["hparams"] == {"learning_rate": 1.0}
     eff = [c for c in pl.efficiency_cells(sc, [t], sel) if c.algo == "sgd"]
     assert eff and all(c.hparams == {"learning_rate": 1.0} for c in eff)
@@ -180,10 +178,10 @@ def _numbers(result: dict) -> dict:
 
 def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
     only = ["locomotion_84", "benchmark", "efficiency"]
-    straight = run_study(TINY, tmp_path / "a", only=only, progress=False, report=False)
+    straight = run_study(TINY, tmp_path / "a", only=only, progress=False)
     assert not straight["failed"]
     with pytest.raises(KeyboardInterrupt):
-        run_study(TINY, tmp_path / "b", only=only, progress=False, report=False, stop_after=3)
+        run_study(TINY, tmp_path / "b", only=only, progress=False, stop_after=3)
     parts, tasks = pl.parse_only(only, TINY)
     first = [c for c in pl.stage1(TINY, parts, tasks) if (cell_dir(tmp_path / "b", c) / "cell.json").exists()]
     assert len(first) == 3
@@ -192,7 +190,7 @@ def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
     progress = json.loads((tmp_path / "b" / "summary.json").read_text())["progress"]
     assert progress["finished"] == 3 < progress["planned"] and progress["parts"]["benchmark"][0] == 3
     assert "Not finished: this is an interim report, written when 3 of the" in (tmp_path / "b" / "report.md").read_text()
-    resumed = run_study(TINY, tmp_path / "b", only=only, progress=False, report=False)
+    resumed = run_study(TINY, tmp_path / "b", only=only, progress=False)
     assert sorted(resumed["cells"]) == sorted(straight["cells"])
     for c in first:  # finished cells were skipped, not redone
         assert (cell_dir(tmp_path / "b", c) / "cell.json").stat().st_mtime_ns == stamps[c.id]
@@ -228,19 +226,20 @@ def test_a_results_store_fills_as_cells_finish_and_a_rerun_from_it_computes_noth
     store = repo / "results"
     tiny = dataclasses.replace(TINY, exploration_task="locomotion_84", learning_rates=(0.01, 0.1))
     only = ["locomotion_84", "benchmark", "designs", "exploration"]
-    a = run_study(tiny, tmp_path / "a", only=only, progress=False, results=store, commit=True)
+    a = reproduce(tiny, tmp_path / "a", only=only, progress=False, results=store, commit=True)
     assert not a["failed"]
     assert len(list((store / "cells").rglob("cell.json"))) == len(a["cells"])
     assert not list(store.rglob("checkpoint.*")) and (store / "report.md").exists()
     # the grid has finished: the store keeps the t-SNE's designs, those of each selected setting, alone
     explored = {str(f.parent.relative_to(store / "cells")) for f in store.rglob("explored.npz")}
     ran = {str(f.parent.relative_to(tmp_path / "a" / "cells")) for f in (tmp_path / "a").rglob("explored.npz")}
-    best = sm.select_best(rows_of(records(tmp_path / "a", pl.benchmark(tiny, "locomotion_84", tmp_path / "a"))))
-    assert explored == {c.id for c in pl.exploration_cells(tiny, tmp_path / "a", best)} and explored < ran
+    done = OnDisk(tmp_path / "a")
+    best = pl.selection(tiny, ["locomotion_84"], done).best
+    assert explored == {c.id for c in pl.exploration_cells(tiny, done, best)} and explored < ran
     log = subprocess.run(["git", "log", "--oneline"], cwd=repo, capture_output=True, text=True).stdout.splitlines()
     assert len(log) == len(a["cells"]) + 1  # one commit per finished cell, one for the report
     assert subprocess.run(["git", "status", "--porcelain"], cwd=repo, capture_output=True, text=True).stdout == ""
-    b = run_study(tiny, tmp_path / "b", only=only, progress=False, results=store)  # another machine, the store alone
+    b = reproduce(tiny, tmp_path / "b", only=only, progress=False, results=store)  # another machine, the store alone
     assert sorted(b["cells"]) == sorted(a["cells"])
     for k, rec in a["cells"].items():  # taken from the store, not recomputed
         assert (tmp_path / "b" / "cells" / k / "cell.json").read_bytes() == (store / "cells" / k / "cell.json").read_bytes()
@@ -249,7 +248,7 @@ def test_a_results_store_fills_as_cells_finish_and_a_rerun_from_it_computes_noth
     assert f"All {len(a['cells'])} cells of the plan have finished." in (store / "report.md").read_text()
     kept = (store / "report.md").read_bytes()
     (tmp_path / "a" / "report.md").write_text("an older report")
-    run_study(tiny, tmp_path / "a", only=only, progress=False, results=store, report=False)
+    reproduce(tiny, tmp_path / "a", only=only, progress=False, results=store, report=False)
     assert (store / "report.md").read_bytes() == kept  # a run without a report leaves the store's alone
 
 
@@ -307,18 +306,24 @@ def test_the_ablation_runs_each_variants_own_ablation_and_w_o_p2_from_p():
 
 
 def test_the_report_lists_its_deviations_and_compares_with_the_committed_laptop_study(tmp_path):
-    from codescape.study import comparisons as rp
-    from codescape.study.document import Doc
+    from codescape.study.documents import benchmark as db
+    from codescape.study.documents.doc import Doc, markdown
+    from codescape.study.summary import benchmark as sb
+    from codescape.study.summary import provenance as sp
+    from codescape.study.summary.context import Context, committed
 
-    sc, doc, summary = scale("paper-locomotion"), Doc(tmp_path), {}
-    rp.deviations(doc, sc, ("locomotion_84", "locomotion_155"), summary)
-    assert "efficiency_factor: 10 (paper scale: 1000)" in summary["deviations"]
-    assert not any(d.startswith("budget") for d in summary["deviations"])  # B is the paper scale's
+    sc = scale("paper-locomotion")
+    deviations = sp.deviations(sc, ("locomotion_84", "locomotion_155"))["deviations"]
+    assert "efficiency_factor: 10 (paper scale: 1000)" in deviations
+    assert not any(d.startswith("budget") for d in deviations)  # B is the paper scale's
     laptop = json.loads(Path("docs/results/laptop/summary.json").read_text())["benchmark"]["locomotion_84"]
-    sel = {("locomotion_84", "gc-pfo"): {"mean": -0.7, "seeds": [0, 1, 2, 3, 4], "hparams": {"sigma": 0.2}}}
-    bench = {"locomotion_84": {"margin": {"next": "adam", "margin": 0.05}}}
-    rp.compare(doc, sc, ("locomotion_84",), bench, sel, {"locomotion_84": {"L_init": laptop["L_init"]}}, summary)
-    md = "".join(doc.md)
+    ctx = Context(None, committed(sc.name), sc, ("benchmark",), ("locomotion_84",),
+                  sel={("locomotion_84", "gc-pfo"): {"mean": -0.7, "seeds": [0, 1, 2, 3, 4], "hparams": {"sigma": 0.2}}},
+                  init={"locomotion_84": {"L_init": laptop["L_init"]}})
+    summary = sb.compare(ctx, {"locomotion_84": {"margin": {"next": "adam", "margin": 0.05}}})
+    doc = Doc(tmp_path)
+    db.comparison(doc, {**summary, "tasks": ["locomotion_84"]}, sc)
+    md = markdown(doc)
     assert summary["compared_with"] == "laptop" and "### Against the laptop scale" in md
     assert f"| locomotion_84 | GC-PFO | {laptop['selection']['gc-pfo']['mean']:.4g} (3 seeds) | -0.7 (5 seeds) |" in md
     assert f"{100 * laptop['margin']['margin']:.1f}% -> 5.0%" in md
@@ -326,7 +331,7 @@ def test_the_report_lists_its_deviations_and_compares_with_the_committed_laptop_
 
 def test_a_failing_cell_is_recorded_and_the_rest_finish(tmp_path):
     bad = dataclasses.replace(TINY, name="tiny-bad", particles=5)  # 5 does not divide GC-PFO's population (16)
-    r = run_study(bad, tmp_path, only=["locomotion_84", "benchmark"], progress=False, report=False)
+    r = run_study(bad, tmp_path, only=["locomotion_84", "benchmark"], progress=False)
     assert r["failed"] and all("multiple of particles" in v["error"] for v in r["failed"].values())
     assert {json.loads(json.dumps(v["spec"]))["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo", *pl.VARIANTS}
     assert any(rec["spec"]["algo"] == "cma-es" for rec in r["cells"].values())
@@ -397,7 +402,7 @@ def test_report_counts_time_step_designs_that_moved_on_another_build(smoke_study
     assert d["other_build"] and d["recorded"] - d["now"] == pytest.approx(0.25)
     md = (root / "report.md").read_text()
     assert "1 of the 1 were computed at another commit or on another machine" in md
-    assert "another machine: 1 cell;" in md or "another machine: 1 cell." in md  # the machines the cells ran on
+    assert re.search(r"another machine: 1 cell(?!s)", md)  # the machines the cells ran on
 
 
 @pytest.mark.xdist_group("smoke")

@@ -228,8 +228,6 @@ def sample_regions(
       chaos_directions: random directions of each region's ``ftle``
         (:func:`~codescape.analysis.chaos.ftle`); 0: not measured.
     """
-    from ..optim.loop import optimize
-
     sigma = float(task.info.region_sigma if sigma is None else sigma)
     if n_regions < 1:
         raise ValueError(f"n_regions must be >= 1, got {n_regions}")
@@ -258,26 +256,45 @@ def sample_regions(
         run.check_record(record)
         run.write_record(record)
 
-    # 1. the PFO trajectory: the best design of every iteration
+    means, pfo_losses = _trajectory(task, out, n_regions, population, seed, pfo_hparams, compiled_loop)
+    results = _regions(task, out, means, pfo_losses, n_samples, sigma, seed, chaos_directions, progress, stop_after)
+    order = sorted(results)
+    rows = [_row(results[r]) for r in order]
+    return RegionSet(
+        rows,
+        np.stack([np.asarray(results[r]["eigvals"]) for r in order]),
+        np.stack([np.asarray(results[r]["explained"]) for r in order]),
+        means,
+        record,
+    )
+
+
+def _trajectory(task, out, n_regions, population, seed, pfo_hparams, compiled_loop):
+    """The PFO trajectory: the best design of every iteration, and its loss (``means.npz``)."""
+    from ..optim.loop import optimize
+
     means_file = out / "means.npz" if out is not None else None
     if means_file is not None and means_file.exists():
         z = cio.load_npz(means_file)
-        means, pfo_losses = z["means"], z["losses"]
-    else:
-        best_x, best_l = [], []
+        return z["means"], z["losses"]
+    best_x, best_l = [], []
 
-        def keep(row, X, L):
-            j = int(np.argmin(L))
-            best_x.append(X[j])
-            best_l.append(float(L[j]))
+    def keep(row, X, L):
+        j = int(np.argmin(L))
+        best_x.append(X[j])
+        best_l.append(float(L[j]))
 
-        optimize(task, "pfo", budget=n_regions * population, seed=seed, population=population,
-                 callback=keep, confirm=False, compiled_loop=compiled_loop, **pfo_hparams)
-        means, pfo_losses = np.stack(best_x), np.asarray(best_l)
-        if means_file is not None:
-            cio.save_npz(means_file, means=means, losses=pfo_losses)
+    optimize(task, "pfo", budget=n_regions * population, seed=seed, population=population,
+             callback=keep, confirm=False, compiled_loop=compiled_loop, **pfo_hparams)
+    means, pfo_losses = np.stack(best_x), np.asarray(best_l)
+    if means_file is not None:
+        cio.save_npz(means_file, means=means, losses=pfo_losses)
+    return means, pfo_losses
 
-    # 2. the regions, resumable one by one
+
+def _regions(task, out, means, pfo_losses, n_samples, sigma, seed, chaos_directions, progress, stop_after) -> dict:
+    """Every region at the trajectory's means, resumable one by one (``regions/rNNNNN.npz``)."""
+    n_regions = len(means)
     results: dict[int, dict] = {}
     if out is not None:
         for f in (out / "regions").glob("r*.npz"):
@@ -306,15 +323,7 @@ def sample_regions(
         sys.stderr.write("\n")
     if out is not None:
         _write_rows(out, results)
-    order = sorted(results)
-    rows = [_row(results[r]) for r in order]
-    return RegionSet(
-        rows,
-        np.stack([np.asarray(results[r]["eigvals"]) for r in order]),
-        np.stack([np.asarray(results[r]["explained"]) for r in order]),
-        means,
-        record,
-    )
+    return results
 
 
 def _write_rows(out: Path, results: dict):

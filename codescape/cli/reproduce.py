@@ -39,7 +39,7 @@ def add_parser(p):
 
 
 def run(args) -> int:
-    from ..study import run_study
+    from ..study import reproduce
 
     out = args.out or f"runs/study-{args.scale}"
     executor = None
@@ -57,7 +57,7 @@ def run(args) -> int:
                                gpu_memory_fraction=args.gpu_memory_fraction)
     if args.commit and not args.results:
         raise ValueError("--commit needs --results DIR (the store to commit)")
-    r = run_study(args.scale, out, only=args.only, executor=executor, progress=not args.quiet,
+    r = reproduce(args.scale, out, only=args.only, executor=executor, progress=not args.quiet,
                   report=not args.no_report, pack=args.pack, results=args.results, commit=args.commit)
     n_failed = len(r["failed"])
     print(f"study '{args.scale}': {len(r['cells'])} cells finished, {n_failed} failed; wrote {out}/cells/"

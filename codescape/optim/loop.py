@@ -364,11 +364,18 @@ def optimize(
         run.write_record(record)
     points = confirmation_points(plan.population, plan.budget, n=int(confirm_points))
 
+    state, algo_obj = _iterate(task, plan, ls, algo_obj, state, run, points, progress, callback, stop_after,
+                               compiled_loop, checkpoint_every, int(archive_size))
+    return _finish(task, ls, state, algo_obj, record, run)
+
+
+def _iterate(task, plan, ls, algo_obj, state, run, points, progress, callback, stop_after, compiled_loop,
+             checkpoint_every, K):
+    """The run's iterations until the budget is spent (restarts, chunks, checkpoints)."""
     ask, tell = jitted(algo_obj, "ask"), jitted(algo_obj, "tell")
     bar = Progress(plan.total_iterations * plan.population, progress)
     t_start = time.perf_counter() - (ls.history[-1]["wall_time"] if ls.history else 0.0)
-
-    done_here, keep_all, K = 0, callback is not None, int(archive_size)
+    done_here, keep_all = 0, callback is not None
     while ls.evals + plan.population <= plan.budget:
         if stop_after is not None and done_here >= stop_after:
             bar.close()
@@ -390,4 +397,4 @@ def optimize(
         if ls.it % checkpoint_every == 0:
             _save(run, ls, state)
     bar.close()
-    return _finish(task, ls, state, algo_obj, record, run)
+    return state, algo_obj

@@ -19,6 +19,9 @@ Kinds:
 * ``render``: a design as a GIF and a still;
 * ``timestep``: a design's float64 loss at its task's time step and at smaller ones
   (:func:`codescape.tasks.refined`).
+
+A module beside this one adds a kind with :func:`register_kind` (:mod:`.packing` adds
+``pack``); this module knows none of them.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import hashlib
 import json
 import time
 import traceback
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -36,9 +40,31 @@ import numpy as np
 from .. import io as cio
 from ..runs import normalise
 
-__all__ = ["Cell", "execute", "load", "is_done", "cell_dir", "cell_seconds", "inputs", "KINDS"]
+__all__ = ["Cell", "Kind", "register_kind", "kinds", "execute", "load", "is_done", "cell_dir", "cell_seconds", "inputs",
+           "OnDisk", "make_task", "task_of"]
 
-KINDS = ("optimize", "init", "landscape", "render", "timestep", "pack")
+
+@dataclass(frozen=True)
+class Kind:
+    """What a kind of cell does: ``run(cell, directory, root) -> result`` and, optionally, its own
+    ``id(cell) -> str`` and ``cost(cell) -> float`` (else the defaults of :class:`Cell`)."""
+
+    run: Callable
+    id: Callable | None = None
+    cost: Callable | None = None
+
+
+_KINDS: dict[str, Kind] = {}
+
+
+def register_kind(name: str, run: Callable, id: Callable | None = None, cost: Callable | None = None) -> None:
+    """Make ``name`` a kind of cell (a module beside this one adds its kind this way: ``packing``)."""
+    _KINDS[name] = Kind(run, id, cost)
+
+
+def kinds() -> tuple[str, ...]:
+    """The registered kinds of cell."""
+    return tuple(_KINDS)
 
 
 def _hp_text(hp: dict) -> str:
@@ -50,7 +76,7 @@ class Cell:
     """One job of the study.
 
     Attributes:
-      kind: one of ``KINDS``.
+      kind: one of :func:`kinds`.
       task: task name; ``task_config`` its overrides (the scale's).
       algo, hparams, seed, budget, population, restarts: the run (``optimize``).
       keep: designs kept per iteration for the exploration figure (0: none).
@@ -77,10 +103,9 @@ class Cell:
     @property
     def id(self) -> str:
         """``<task>/<kind or algo>/<settings>/seed<k>``, a relative path."""
-        if self.kind == "pack":
-            from .packing import pack_id
-
-            return pack_id(self)
+        own = _KINDS.get(self.kind)
+        if own is not None and own.id is not None:
+            return own.id(self)
         if self.kind == "optimize":
             parts = [self.algo, _hp_text(self.hparams), f"pop{self.population}-B{self.budget}"
                      + ("-restarts" if self.restarts else "") + (f"-keep{self.keep}" if self.keep else "")
@@ -105,10 +130,9 @@ class Cell:
             return self.budget * steps * grad
         if self.kind == "landscape":
             return 3.0 * self.extra["regions"] * self.extra["samples"] * steps
-        if self.kind == "pack":
-            from .packing import members
-
-            return sum(m.cost() for m in members(self))
+        own = _KINDS.get(self.kind)
+        if own is not None and own.cost is not None:
+            return own.cost(self)
         return 20.0 * steps
 
 
@@ -132,10 +156,40 @@ def load(root, cell: Cell) -> dict:
     return cio.load_json(cell_dir(root, cell) / "cell.json")
 
 
+class OnDisk(Mapping):
+    """The finished cells of the study directory ``root`` as a mapping ``cell id -> record``
+    (``cell.json``), read when asked, so that it sees cells as they finish: the form in which
+    the plan (:mod:`.plan`) takes what has finished, as it takes :class:`~.results.Results`."""
+
+    def __init__(self, root):
+        self.root = Path(root)
+
+    def __getitem__(self, cell_id: str) -> dict:
+        f = self.root / "cells" / cell_id / "cell.json"
+        if not f.exists():
+            raise KeyError(cell_id)
+        return cio.load_json(f)
+
+    def __contains__(self, cell_id) -> bool:
+        return (self.root / "cells" / str(cell_id) / "cell.json").exists()
+
+    def __iter__(self):
+        base = self.root / "cells"
+        return (str(f.parent.relative_to(base)) for f in sorted(base.rglob("cell.json")))
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
+
+
 def task_of(cell: Cell):
     """The cell's task, one object per configuration in this process, so its
     compiled programs are shared by every cell that uses it."""
-    return _make_task(cell.task, json.dumps(cell.task_config, sort_keys=True))
+    return make_task(cell.task, cell.task_config)
+
+
+def make_task(name: str, config: dict):
+    """Task ``name`` with the overrides ``config``, one object per configuration in this process."""
+    return _make_task(name, json.dumps(dict(config), sort_keys=True))
 
 
 @functools.lru_cache(maxsize=None)
@@ -265,14 +319,9 @@ def _timestep(cell: Cell, d: Path, root: Path) -> dict:
     return {"losses": losses, "source": cell.extra.get("design", "init")}
 
 
-def _pack(cell: Cell, d: Path, root: Path) -> dict:
-    from .packing import run_pack
-
-    return run_pack(cell, d, root)
-
-
-_RUN = {"optimize": _optimize, "init": _init, "landscape": _landscape, "render": _render, "timestep": _timestep,
-        "pack": _pack}
+for _name, _run in (("optimize", _optimize), ("init", _init), ("landscape", _landscape), ("render", _render),
+                    ("timestep", _timestep)):
+    register_kind(_name, _run)
 
 
 def execute(root, cell: Cell) -> dict:
@@ -283,15 +332,15 @@ def execute(root, cell: Cell) -> dict:
     An exception propagates (the runner decides about retries); nothing is
     marked finished unless the cell completed.
     """
-    if cell.kind not in _RUN:
-        raise ValueError(f"unknown cell kind {cell.kind!r}; choose one of {', '.join(KINDS)}")
+    if cell.kind not in _KINDS:
+        raise ValueError(f"unknown cell kind {cell.kind!r}; choose one of {', '.join(_KINDS)}")
     d = cell_dir(root, cell)
     if is_done(root, cell):
         return load(root, cell)
     d.mkdir(parents=True, exist_ok=True)
     before = _resumed_seconds(d) if cell.kind == "optimize" else 0.0
     t0 = time.perf_counter()
-    result = _RUN[cell.kind](cell, d, Path(root))
+    result = _KINDS[cell.kind].run(cell, d, Path(root))
     rec = {"id": cell.id, "spec": cell.spec(), "status": "done", "result": result,
            "seconds": time.perf_counter() - t0 + before, "versions": cio.versions()}
     if before:

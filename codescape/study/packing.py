@@ -23,7 +23,7 @@ import shutil
 from pathlib import Path
 
 from .. import io as cio
-from .cells import Cell, cell_dir
+from .cells import Cell, cell_dir, register_kind, result_of, task_of
 
 __all__ = ["pack", "members", "run_pack"]
 
@@ -107,7 +107,6 @@ def pack_id(c: Cell) -> str:
 def run_pack(cell: Cell, d: Path, root: Path) -> dict:
     """Run a pack with ``optimize_many`` and write each member's cell as if it had run alone."""
     from ..optim import optimize_many
-    from .cells import result_of, task_of
 
     task = task_of(cell)
     runs_dir = d / "runs"
@@ -130,3 +129,6 @@ def run_pack(cell: Cell, d: Path, root: Path) -> dict:
         ids.append(m.id)
     shutil.rmtree(runs_dir, ignore_errors=True)
     return {"members": ids}
+
+
+register_kind("pack", run_pack, id=pack_id, cost=lambda c: sum(m.cost() for m in members(c)))

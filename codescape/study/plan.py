@@ -13,25 +13,21 @@ the paper's protocol is in the docstrings of the functions below.
 
 from __future__ import annotations
 
-import math
+from collections.abc import Mapping
 
 from .cells import Cell
 from .scales import PARTS, READINGS, TASKS, Scale
+from .tuning import (ALGORITHMS, BASELINES, TUNED, VARIANTS, Selection, benchmark, benchmark_cells, best_designs,
+                     extensions, grid, population_of, run_cell, selection)
 
-__all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_cells", "benchmark", "extensions",
-           "timestep_cells", "exploration_cells",
-           "BASELINES", "VARIANTS", "ALGORITHMS", "TUNED"]
+__all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "planned", "benchmark_tasks", "benchmark_cells",
+           "benchmark", "extensions", "grid", "selection", "best_designs", "timestep_cells", "exploration_cells",
+           "BASELINES", "VARIANTS", "ALGORITHMS", "TUNED", "ABLATIONS"]
 
-#: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
-BASELINES = ("sgd", "adam", "cma-es", "ga")
-#: codescape's own GC-PFO variants, benchmarked beside the paper's algorithms (optim/variants.py)
-VARIANTS = ("gc-pfo+",)
-ALGORITHMS = ("gc-pfo", "pfo", *VARIANTS, *BASELINES)
 ABLATIONS = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
 #: the w/o P2 reading where the kept eigenvalues fall from P, not n (optim/ablations.py)
 NO_P2_FROM_P = {"k_from": "particles"}
-#: the tuned hyperparameter of each baseline, the one whose grid is extended past an edge
-TUNED = {"sgd": "learning_rate", "adam": "learning_rate", "cma-es": "sigma", "ga": "sigma"}
+_pop, _run = population_of, run_cell
 
 
 def parse_only(only, scale: Scale) -> tuple[tuple, tuple]:
@@ -52,92 +48,7 @@ def parse_only(only, scale: Scale) -> tuple[tuple, tuple]:
     return tuple(parts or PARTS), tuple(tasks)
 
 
-def _pop(scale: Scale, task: str):
-    return scale.population.get(task)
-
-
-def _run(scale, task, algo, hp, seed, budget=None, population=None, **kw) -> Cell:
-    return Cell("optimize", task, dict(scale.tasks[task]), algo, dict(hp), int(seed),
-                int(budget or scale.budget[task]), population, **kw)
-
-
-def grid(scale: Scale, task: str) -> list[tuple[str, dict, int | None]]:
-    """``(algo, hyperparameters, population)`` of the benchmark on ``task`` (the paper's):
-    GC-PFO and PFO with P particles per region and sigma; SGD (momentum 0.9) and
-    Adam over the learning rates; CMA-ES and GA over sigma x two populations; and codescape's
-    variants (``VARIANTS``) with GC-PFO's settings."""
-    pfo_hp = {"particles": scale.particles, "sigma": scale.sigma}
-    out = [(a, pfo_hp, _pop(scale, task)) for a in ("gc-pfo", "pfo", *VARIANTS)]
-    for algo in ("sgd", "adam"):
-        out += [(algo, {"learning_rate": lr}, _pop(scale, task)) for lr in scale.learning_rates]
-    for algo in ("cma-es", "ga"):
-        out += [(algo, {"sigma": s}, int(p)) for s in scale.evo_sigmas for p in scale.evo_populations[task]]
-    return out
-
-
-def benchmark_cells(scale: Scale, task: str) -> list[Cell]:
-    keep = scale.exploration_keep if task == scale.exploration_task else 0
-    return [_run(scale, task, a, hp, s, population=p, keep=keep) for a, hp, p in grid(scale, task) for s in scale.seeds]
-
-
-def _grid_value(v: float) -> float:
-    return float(f"{v:.6g}")
-
-
-def extensions(scale: Scale, task: str, rows: list[dict], cells: list[Cell]) -> list[Cell]:
-    """The next wave of grid extensions: for each baseline whose selected value of its tuned
-    hyperparameter (``TUNED``) is the smallest or the largest of those run at its selected
-    population, the next value beyond it with the grid's spacing there (the ratio of the two
-    outermost values: the grids are geometric), every seed; at most
-    ``scale.grid_extensions`` values beyond each end of the scale's grid."""
-    from .summarise import select_best
-
-    best = select_best([r for r in rows if r["task"] == task])
-    base = {a: sorted({float(c.hparams[k]) for c in benchmark_cells(scale, task) if c.algo == a})
-            for a, k in TUNED.items()}
-    out = []
-    for algo, key in TUNED.items():
-        b = best.get((task, algo))
-        if b is None or key not in b["hparams"] or len(base[algo]) < 2 or not math.isfinite(b["mean"]):
-            continue
-        ran = sorted({float(c.hparams[key]) for c in cells if c.algo == algo and c.population == b["population"]
-                      and set(c.hparams) == {key}})
-        v, lo, hi = float(b["hparams"][key]), ran[0], ran[-1]
-        g = base[algo]
-        if v == lo and sum(x < g[0] for x in ran) < scale.grid_extensions:
-            new = _grid_value(lo * g[0] / g[1])
-        elif v == hi and sum(x > g[-1] for x in ran) < scale.grid_extensions:
-            new = _grid_value(hi * g[-1] / g[-2])
-        else:
-            continue
-        keep = scale.exploration_keep if task == scale.exploration_task else 0
-        out += [_run(scale, task, algo, {key: new}, s, population=b["population"], keep=keep) for s in scale.seeds]
-    return out
-
-
-def benchmark(scale: Scale, task: str, root=None) -> list[Cell]:
-    """The benchmark's cells on ``task``: the grid (:func:`benchmark_cells`) and, once they
-    have finished in the study directory ``root``, its extensions past an edge, wave by
-    wave (:func:`extensions`), up to the first wave not yet finished."""
-    cells = benchmark_cells(scale, task)
-    if root is None:
-        return cells
-    from .cells import is_done, load
-
-    while all(is_done(root, c) for c in cells):
-        rows = []
-        for c in cells:
-            r = load(root, c)
-            rows.append({"task": task, "algo": c.algo, "hparams": c.hparams, "population": c.population,
-                         "seed": c.seed, "best_loss": r["result"]["best_loss"]})
-        new = extensions(scale, task, rows, cells)
-        if not new:
-            break
-        cells = cells + new
-    return cells
-
-
-def exploration_cells(scale: Scale, root, best: dict) -> list[Cell]:
+def exploration_cells(scale: Scale, finished: Mapping, best: dict) -> list[Cell]:
     """The runs whose kept designs (``explored.npz``) the t-SNE reads: on the exploration
     task, each algorithm at its selected setting (``best``: (task, algo) -> row, as
     :class:`Selection`'s ``best``), the study's first seed."""
@@ -146,7 +57,7 @@ def exploration_cells(scale: Scale, root, best: dict) -> list[Cell]:
     for algo in ALGORITHMS:
         b = best.get((t, algo))
         if b is not None:
-            out += [c for c in benchmark(scale, t, root) if c.algo == algo and c.hparams == b["hparams"]
+            out += [c for c in benchmark(scale, t, finished) if c.algo == algo and c.hparams == b["hparams"]
                     and c.population == b["population"] and c.seed == scale.seeds[0]]
     return out
 
@@ -216,7 +127,7 @@ def reading_hparams(algo: str, reading: tuple) -> dict:
 LITERAL = {"cov_from": "resampled", "loss_scaling": "raw", "grad_norm": "raw"}
 
 
-def _readings_seeds(scale: Scale) -> tuple:
+def readings_seeds(scale: Scale) -> tuple:
     return tuple(scale.readings_seeds) if scale.readings_seeds is not None else tuple(scale.seeds)
 
 
@@ -232,7 +143,7 @@ def readings_cells(scale: Scale, task: str) -> list[Cell]:
             hp = {**base, **{k: v for k, v in reading_hparams(algo, reading).items() if LITERAL[k] != v}}
             k = keep if algo in ("gc-pfo", "pfo") and hp == base else 0
             out += [_run(scale, task, algo, hp, s, population=_pop(scale, task), keep=k)
-                    for s in _readings_seeds(scale)]
+                    for s in readings_seeds(scale)]
     return _unique(out)
 
 
@@ -274,19 +185,6 @@ def stage1(scale: Scale, parts, tasks) -> list[Cell]:
     return _unique(cells)
 
 
-class Selection:
-    """Each algorithm's best hyperparameters per task, by mean confirmed best loss
-    over seeds (ties: the first in grid order). ``rows``: the benchmark records."""
-
-    def __init__(self, rows: list[dict]):
-        from .summarise import select_best
-
-        self.best = select_best(rows)
-
-    def get(self, task: str, algo: str):
-        return self.best.get((task, algo))
-
-
 def efficiency_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     """Each baseline at its best hyperparameters with the restart rule, up to ``M x B``
     (on ``scale.efficiency_tasks`` only, when set)."""
@@ -313,7 +211,7 @@ def bounds_cells(scale: Scale, task: str, sel: Selection) -> list[Cell]:
             continue
         for bounds in ("clip", "evaluate-clipped"):
             hp = {**best["hparams"], "bounds": bounds} if bounds != "clip" else dict(best["hparams"])
-            out += [_run(scale, task, algo, hp, s, population=best["population"]) for s in _readings_seeds(scale)]
+            out += [_run(scale, task, algo, hp, s, population=best["population"]) for s in readings_seeds(scale)]
     return out
 
 
@@ -363,6 +261,31 @@ def stage3(scale: Scale, parts, tasks, best_designs: dict) -> list[Cell]:
         return []
     return [Cell("render", t, dict(scale.tasks[t]), extra={"design": str(best_designs[t]), "frames": scale.render_frames})
             for t in tasks if t in best_designs]
+
+
+def benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
+    """The tasks whose benchmark grid stage 1 runs (so whose grid may be extended)."""
+    out = list(tasks) if {"benchmark", "efficiency", "designs"} & set(parts) else []
+    if "exploration" in parts and sc.exploration_task in tasks:
+        out.append(sc.exploration_task)
+    if "readings" in parts:
+        out += [t for t in sc.readings_tasks if t in tasks]
+    return list(dict.fromkeys(out))
+
+
+def planned(sc: Scale, parts, tasks, finished: Mapping) -> dict[str, list]:
+    """part -> every cell of the study's plan for it as it stands: stage 1, the benchmark grids'
+    extensions so far, and stages 2 and 3 for the current selection (which moves while the
+    benchmark runs). The whole plan is the union over the parts."""
+    bench = {t: benchmark(sc, t, finished) for t in tasks}
+    sel = selection(sc, tasks, finished)
+    best = best_designs(sc, tasks, finished)
+    out = {}
+    for part in parts:
+        cells = stage1(sc, [part], tasks) + [c for t in benchmark_tasks(sc, [part], tasks) for c in bench[t]]
+        cells += stage2(sc, [part], tasks, sel) + stage3(sc, [part], tasks, best)
+        out[part] = list({c.id: c for c in cells}.values())
+    return out
 
 
 def _unique(cells):

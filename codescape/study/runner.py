@@ -21,7 +21,8 @@ from .. import io as cio
 from ..runs import normalise
 from . import packing
 from . import plan as pl
-from .cells import Cell, execute, failure_record, is_done, load
+from . import store
+from .cells import Cell, OnDisk, execute, failure_record, is_done, load
 from .scales import Scale, scale as get_scale
 
 __all__ = ["run_study", "InProcess", "Progress"]
@@ -149,22 +150,9 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
     return records
 
 
-def benchmark_rows(records: list[dict]) -> list[dict]:
-    """Flat rows (task, algo, hparams, population, seed, best_loss) of optimize records."""
-    rows = []
-    for r in records:
-        s = r["spec"]
-        if s["kind"] != "optimize":
-            continue
-        rows.append({"task": s["task"], "algo": s["algo"], "hparams": s["hparams"], "population": s["population"],
-                     "seed": s["seed"], "best_loss": r["result"]["best_loss"], "id": r["id"]})
-    return rows
-
-
 def run_study(scale="smoke", out="study", only=None, executor=None, progress: bool = True,
-              stop_after: int | None = None, report: bool = True, pack: int = 0, results=None,
-              commit: bool = False) -> dict:
-    """Run the study at ``scale`` into ``out`` and write its report.
+              stop_after: int | None = None, pack: int = 0, results=None, commit: bool = False) -> dict:
+    """Run the study's cells at ``scale`` into ``out`` (no report: :func:`~codescape.study.reproduce`).
 
     Args:
       scale: ``smoke``, ``laptop``, ``paper`` or a :class:`Scale`.
@@ -175,113 +163,77 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
       progress: print cells done / running / left and an ETA.
       stop_after: start at most this many cells, then raise KeyboardInterrupt
         (tests of resumption: a kill between cells).
-      report: write ``report.html`` at the end.
       pack: run up to this many cells that differ only in seed and one numeric
         hyperparameter as one ``optimize_many`` program (:mod:`.packing`);
         0 (default) runs every cell alone. Packed runs equal lone runs up to
         float32 batch effects, so a study packs the same way on every executor.
       results: a results store (:mod:`.store`, e.g. ``docs/results/<scale>``): its cells
-        are imported first and count as finished; every cell that finishes, and the
-        report, are exported to it in their compact form.
+        are imported first and count as finished; every cell that finishes is exported to
+        it in its compact form.
       commit: with ``results``, commit the store to git after each export.
 
     Returns:
-      ``{"dir", "cells", "failed", "report"}``.
+      ``{"dir", "cells", "failed"}``.
     """
     sc: Scale = get_scale(scale)
     root = Path(out)
     parts, tasks = pl.parse_only(only, sc)
     executor = executor or InProcess()
+    _write_study_json(root, sc, parts, tasks, executor, pack)
+    failed = cio.load_json(root / "failed.json") if (root / "failed.json").exists() else {}
+    prog = Progress(progress)
+    budget = [int(stop_after)] if stop_after is not None else None
+    on_done = _exporter(root, sc, results, commit, progress) if results is not None else None
+
+    def stage(name, cells):
+        return _run_stage(root, name, cells, executor, prog, failed, budget, pack, on_done)
+
+    done = OnDisk(root)
+    r1 = stage("1/3", pl.stage1(sc, parts, tasks))
+    bench_tasks = pl.benchmark_tasks(sc, parts, tasks)
+    while True:  # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
+        wave = [c for t in bench_tasks for c in pl.benchmark(sc, t, done) if c.id not in done and c.id not in failed]
+        if not wave:
+            break
+        r1.update(stage("1/3 (grid extension)", wave))
+    r1.update({c.id: done[c.id] for t in bench_tasks for c in pl.benchmark(sc, t, done) if c.id in done})
+    sel = pl.selection(sc, tasks, done)
+    if results is not None and sc.exploration_task in bench_tasks \
+            and not {c.id for c in pl.benchmark(sc, sc.exploration_task, done)} & set(failed):
+        # the grid is final: the store keeps the kept designs of the selected settings only
+        store.prune_explored(Path(results), [c.id for c in pl.exploration_cells(sc, done, sel.best)])
+    r2 = stage("2/3", pl.stage2(sc, parts, tasks, sel))
+    r3 = stage("3/3", pl.stage3(sc, parts, tasks, pl.best_designs(sc, tasks, done)))
+    cio.save_json(root / "failed.json", failed)
+    return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed}
+
+
+def _write_study_json(root: Path, sc: Scale, parts, tasks, executor, pack: int) -> None:
+    """``study.json``: the scale, versions, executor and selection; a scale of the same name with
+    changed sizes reuses every cell still part of it (cells are named by what they compute), and
+    the record keeps the sizes it changed from."""
     record = {"scale": sc.record(), "versions": cio.versions()}
     old = cio.load_json(root / "study.json") if (root / "study.json").exists() else None
     if old is not None and old["scale"]["name"] != sc.name:
         raise ValueError(f"{root} holds a study at another scale ({old['scale']['name']}); use another --out")
-    # the same scale with changed sizes reuses every cell that is still part of it (cells are named by
-    # what they compute), runs the new ones, and reports the current plan only
-    changed = old is not None and old["scale"] != normalise(sc.record())
     root.mkdir(parents=True, exist_ok=True)
-    if changed:
+    if old is not None and old["scale"] != normalise(sc.record()):
         record["changed_from"] = old.get("changed_from", []) + [old["scale"]]
     cio.save_json(root / "study.json", {**record, "executor": executor.name, "pack": int(pack),
                                         "only": {"parts": list(parts), "tasks": list(tasks)}})
-    failed = cio.load_json(root / "failed.json") if (root / "failed.json").exists() else {}
-    prog = Progress(progress)
-    budget = [int(stop_after)] if stop_after is not None else None
-    on_done = None
-    if results is not None:
-        from . import store
 
-        results = Path(results)
-        n = store.import_cells(results, root)
-        if progress and n:
-            sys.stderr.write(f"[study] {n} finished cells taken from the results store {results}\n")
 
-        def on_done(ids):
-            for i in ids:
-                store.export_cell(root, results, i, sc.seeds[0])
-            if commit:
-                store.commit(results, f"Study {sc.name}: {', '.join(ids)}")
+def _exporter(root: Path, sc: Scale, results, commit: bool, progress: bool):
+    """Import the store's cells into ``root``; return what exports (and commits) each finished cell."""
+    results = Path(results)
+    n = store.import_cells(results, root)
+    if progress and n:
+        sys.stderr.write(f"[study] {n} finished cells taken from the results store {results}\n")
 
-    s1 = pl.stage1(sc, parts, tasks)
-    r1 = _run_stage(root, "1/3", s1, executor, prog, failed, budget, pack, on_done)
-    bench_tasks = benchmark_tasks(sc, parts, tasks)
-    while True:  # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
-        wave = [c for t in bench_tasks for c in pl.benchmark(sc, t, root) if not is_done(root, c)
-                and c.id not in failed]
-        if not wave:
-            break
-        r1.update(_run_stage(root, "1/3 (grid extension)", wave, executor, prog, failed, budget, pack, on_done))
-    r1.update({c.id: load(root, c) for t in bench_tasks for c in pl.benchmark(sc, t, root) if is_done(root, c)})
-    sel = selection(root, sc, tasks)
-    if results is not None and sc.exploration_task in bench_tasks \
-            and not {c.id for c in pl.benchmark(sc, sc.exploration_task, root)} & set(failed):
-        # the grid is final: the store keeps the kept designs of the selected settings only
-        store.prune_explored(results, [c.id for c in pl.exploration_cells(sc, root, sel.best)])
-    s2 = pl.stage2(sc, parts, tasks, sel)
-    r2 = _run_stage(root, "2/3", s2, executor, prog, failed, budget, pack, on_done)
-    s3 = pl.stage3(sc, parts, tasks, best_designs(root, sc, tasks))
-    r3 = _run_stage(root, "3/3", s3, executor, prog, failed, budget, pack, on_done)
-    cio.save_json(root / "failed.json", failed)
-    path = None
-    if report:
-        from .report import write_report
-
-        path = write_report(root)
-    if results is not None:
-        store.export_report(root, results, report=path is not None)
+    def on_done(ids):
+        for i in ids:
+            store.export_cell(root, results, i, sc.seeds[0])
         if commit:
-            store.commit(results, f"Study {sc.name}: the report" if path is not None else f"Study {sc.name}: study.json")
-    return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed, "report": path}
+            store.commit(results, f"Study {sc.name}: {', '.join(ids)}")
 
-
-def selection(root: Path, sc: Scale, tasks) -> pl.Selection:
-    """Each algorithm's selected setting per task over every finished cell of its benchmark
-    in ``root``, the grid's extensions included (however many runs they took)."""
-    return pl.Selection(benchmark_rows([load(root, c) for t in tasks for c in pl.benchmark(sc, t, root)
-                                        if is_done(root, c)]))
-
-
-def benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
-    """The tasks whose benchmark grid stage 1 runs (so whose grid may be extended)."""
-    out = list(tasks) if {"benchmark", "efficiency", "designs"} & set(parts) else []
-    if "exploration" in parts and sc.exploration_task in tasks:
-        out.append(sc.exploration_task)
-    if "readings" in parts:
-        out += [t for t in sc.readings_tasks if t in tasks]
-    return list(dict.fromkeys(out))
-
-
-def best_designs(root: Path, sc: Scale, tasks) -> dict:
-    """task -> ``best.npz`` of the lowest confirmed loss among its finished benchmark cells."""
-    out = {}
-    for t in tasks:
-        best = None
-        for c in pl.benchmark(sc, t, root):
-            if not is_done(root, c):
-                continue
-            L = load(root, c)["result"]["best_loss"]
-            if best is None or L < best[0]:
-                best = (L, f"cells/{c.id}/best.npz")
-        if best is not None:
-            out[t] = best[1]
-    return out
+    return on_done

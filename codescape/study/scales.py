@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Scale", "SCALES", "PARTS", "TASKS", "scale"]
+__all__ = ["Scale", "SCALES", "PARTS", "TASKS", "scale", "from_record"]
 
 TASKS = ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320")
 
@@ -194,3 +194,11 @@ def scale(name_or_scale) -> Scale:
     if name_or_scale not in SCALES:
         raise ValueError(f"unknown scale {name_or_scale!r}; choose one of {', '.join(SCALES)}")
     return SCALES[name_or_scale]
+
+
+def from_record(record: dict) -> Scale:
+    """The :class:`Scale` a study recorded (``study.json``'s ``scale``, as JSON stores it)."""
+    fields = {f.name for f in dataclasses.fields(Scale)}
+    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in record.items() if k in fields}
+    kw["evo_populations"] = {t: tuple(v) for t, v in kw.get("evo_populations", {}).items()}
+    return Scale(**kw)

@@ -28,8 +28,8 @@ import numpy as np
 from .. import io as cio
 from .plan import ABLATIONS, VARIANTS
 
-__all__ = ["compact_files", "import_cells", "export_cell", "export_report", "prune_explored", "pack_regions",
-           "unpack_regions", "commit"]
+__all__ = ["compact_files", "import_cells", "checkout", "export_cell", "export_report", "prune_explored",
+           "pack_regions", "unpack_regions", "commit"]
 
 _GC_FAMILY = (*ABLATIONS, *VARIANTS)
 
@@ -88,6 +88,16 @@ def import_cells(store: Path, root: Path) -> int:
         cio.atomic_write(dst / "cell.json", mark.read_bytes())
         n += 1
     return n
+
+
+def checkout(store: Path, root: Path) -> Path:
+    """A study directory ``root`` holding the store's cells (:func:`import_cells`), ``study.json``
+    and ``failed.json``: what :func:`codescape.study.load_results` reads and the report is made from."""
+    import_cells(store, root)
+    for name in ("study.json", "failed.json"):
+        if (Path(store) / name).exists():
+            cio.atomic_write(Path(root) / name, (Path(store) / name).read_bytes())
+    return Path(root)
 
 
 def export_cell(root: Path, store: Path, cell_id: str, first_seed: int) -> Path:

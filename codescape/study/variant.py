@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import summarise as sm
+from . import definitions as sm
 
 __all__ = ["BASELINES", "held_out"]
 

@@ -1,0 +1,65 @@
+"""The study's documents, rendered from its summary: ``report.md``, ``report.html`` (one
+self-contained page) and the figures (which also read the arrays the results point to).
+
+Each section is a small function of the summary (:mod:`.overview`, :mod:`.benchmark`,
+:mod:`.parts`, :mod:`.landscape`); :func:`render` puts them in order: the headline and its
+caveats first, provenance last. :func:`write_report` writes the summary, the figures and the
+two documents; :func:`report` does all of it for a study directory.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ... import io as cio
+from ..results import Results, load
+from ..scales import from_record
+from ..summary import summarise
+from . import benchmark as bm
+from . import landscape as ls
+from . import overview as ov
+from . import parts as pt
+from .doc import Doc, markdown, page
+from .figures import draw
+
+__all__ = ["render", "write_report", "report"]
+
+
+def render(s: dict, figs: dict | None = None, root: Path | None = None) -> Doc:
+    """The report of summary ``s`` (``figs``: figure name -> path; none: the report without figures)."""
+    figs, sc, parts = figs or {}, from_record(s["configuration"]["scale"]), set(s["parts"])
+    doc = Doc(Path(root or "."))
+    doc.h(1, f"Scale: {sc.name} — codescape study report")
+    ov.progress(doc, s)
+    bm.headline(doc, s, sc)
+    ov.overview(doc, s, sc)
+    if {"benchmark", "efficiency", "designs"} & parts:
+        bm.benchmark(doc, s, sc, figs)
+    pt.efficiency(doc, s, sc, figs)
+    pt.exploration(doc, s, sc, figs)
+    pt.ablation(doc, s, sc, figs)
+    if "landscape" in parts:
+        ls.landscape(doc, s, sc, figs)
+    ls.readings(doc, s, sc, figs)
+    pt.designs(doc, s, sc, figs)
+    ov.compute(doc, s)
+    ov.failed(doc, s)
+    ov.provenance(doc, s)
+    return doc
+
+
+def write_report(results: Results, summary: dict | None = None, out=None) -> Path:
+    """Write ``summary.json``, the figures, ``report.md`` and ``report.html`` of ``results`` into
+    ``out`` (default the study directory); returns the path of ``report.html``."""
+    out = Path(out or results.root)
+    s = summary if summary is not None else summarise(results)
+    figs = draw(s, results, out / "figures")
+    cio.save_json(out / "summary.json", s)
+    doc = render(s, figs, out)
+    cio.atomic_write(out / "report.md", markdown(doc).encode())
+    return cio.atomic_write(out / "report.html", page(doc, f"codescape study: {s['scale']}").encode())
+
+
+def report(root) -> Path:
+    """The report of the study directory ``root`` (:func:`write_report` of its results)."""
+    return write_report(load(root))

@@ -1,0 +1,198 @@
+"""The report's benchmark sections, from the summary: the headline, the full table with the
+grid's extensions, the comparison with another scale, codescape's variant and the time-step check."""
+
+from __future__ import annotations
+
+import json
+
+from ..names import NAMES
+from ..scales import Scale
+from .doc import Doc, pct
+
+__all__ = ["headline", "benchmark", "comparison", "timestep"]
+
+_HEAD = "Headline: GC-PFO's margin over the next best baseline (literal reading)"
+
+
+def _margin_rows(s: dict) -> list[list]:
+    rows = []
+    for t, b in s["benchmark"].items():
+        if "margin" not in b:
+            continue
+        m, imps = b["margin"], b["improvement"]
+        rows.append([t, pct(imps["gc-pfo"]), f"{NAMES[m['next']]} {pct(imps[m['next']])}", pct(m["margin"]),
+                     f"{m['paper']:.0f}%" + (f" ({NAMES[m['paper_next']]})" if m["paper_next"] else ""),
+                     f"{m['minus_paper_points']:+.1f} points"])
+    return rows
+
+
+def headline(doc: Doc, s: dict, sc: Scale):
+    """The margin table, its mean and its caveats: what a reader came for."""
+    if not s.get("benchmark"):
+        return
+    doc.h(2, _HEAD)
+    doc.table(["task", "GC-PFO improvement", "next best (improvement)", "margin (ours)", "margin (paper)",
+               "ours - paper"], _margin_rows(s))
+    if "margin_mean" not in s:
+        return
+    with_margin = [t for t, b in s["benchmark"].items() if "margin" in b]
+    iters = ", ".join(f"{t}: B = {sc.budget[t]}, {s['iterations'][t]} iterations" for t in with_margin)
+    edge = s["selections_on_an_edge"]
+    worst = min(s["benchmark"][t]["margin"]["margin"] for t in with_margin)
+    doc.p(f"Mean margin over the tasks run: {pct(s['margin_mean'])} (paper: {s['margin_mean_paper']:.0f}% over "
+          f"all four tasks). "
+          + ("GC-PFO is not the best algorithm on every task here; the table says where. " if worst < 0 else
+             "GC-PFO leads on every task run. ")
+          + f"Caveats: the {sc.name} scale ({iters} of GC-PFO per run); {len(sc.seeds)} seed"
+          f"{'s' if len(sc.seeds) != 1 else ''}; {edge['edge']} of {edge['tuned']} tuned baseline selections sit on an "
+          "edge of their grid after its extension"
+          + ("; every loss is the paper's model at its time step, and the time-step check below says how much "
+             "of it the step gives." if sc.timestep_factors else "."))
+
+
+def _full_table(s: dict) -> list[list]:
+    rows = []
+    for t, b in s["benchmark"].items():
+        for algo, r in b["rows"].items():
+            best = b["selection"][algo]
+            frozen = f"{r['frozen'][0]} of {r['frozen'][1]}" if r["frozen"] else "—"
+            rows.append([t, NAMES[algo], json.dumps(best["hparams"]) + (" (edge of the grid)" if r["edge"] else ""),
+                         best["population"], f"{best['mean']:.4g} ± {best['std']:.2g}", r["found_mean"],
+                         pct(b["improvement"][algo]), frozen])
+    return rows
+
+
+def _variants(doc: Doc, s: dict):
+    rows = []
+    for t, b in s["benchmark"].items():
+        for v, mv in b.get("variant_margin", {}).items():
+            nxt = b["margin"]["next"]
+            rows.append([t, NAMES[v], pct(b["improvement"][v]), f"{NAMES[nxt]} {pct(b['improvement'][nxt])}", pct(mv),
+                         pct(b["variant_over_literal"][v])])
+    if not rows:
+        return
+    doc.h(3, "codescape's own variant (not the paper's algorithm)")
+    doc.p("Options beyond the paper (codescape/optim/pfo.py), frozen as a preset on tuning seeds 0-4 "
+          "(benchmarks/tune_variant.py, docs/study.md). These are the study's seeds, so this table is not the "
+          "held-out evidence: docs/results/variant/held-out.jsonl is (seeds 100-104).")
+    doc.table(["task", "variant", "improvement", "next best baseline (improvement)", "margin",
+               "margin over literal GC-PFO"], rows)
+
+
+def _held_out(doc: Doc, s: dict):
+    rows = s.get("held_out")
+    if not rows:
+        return
+    doc.h(3, "codescape's variant on held-out seeds")
+    doc.p("The evidence for the variant: benchmarks/tune_variant.py --phase held-out (docs/results/variant/held-out.jsonl) "
+          "runs it, literal GC-PFO and every baseline at the laptop benchmark's tuned settings (PFO under both loss "
+          "scalings) at the laptop scale's task settings, on seeds 100-104 that no choice saw; every loss confirmed "
+          "in float64. Each row compares on the seeds every configuration has run.")
+    doc.table(["task", "B", "GC-PFO+ confirmed best (mean)", "best baseline (mean)", "margin", "margin over literal GC-PFO",
+               "seeds", "baselines not run yet"],
+              [[r["task"], f"{r['budget']:,}", f"{r['loss']:.4g}", f"{NAMES.get(r['best'], r['best'])} {r['best_loss']:.4g}",
+                pct(r["margin"]), pct(r["over_literal"]), ", ".join(map(str, r["seeds"])), ", ".join(r["missing"]) or "—"]
+               for r in rows])
+
+
+def comparison(doc: Doc, s: dict, sc: Scale):
+    """What moved against the committed study of another scale."""
+    c = s.get("comparison")
+    if not c:
+        return
+    other, o = s["compared_with"], c["other"]
+    rows = [[r["task"], NAMES[r["algo"]], f"{r['old_mean']:.4g} ({r['old_seeds']} seeds)",
+             f"{r['mean']:.4g} ({r['seeds']} seeds)", f"{pct(r['old_improvement'])} -> {pct(r['improvement'])}",
+             f"{json.dumps(r['old_hparams'])} -> {json.dumps(r['hparams'])}"] for r in c["rows"]]
+    rows += [[m["task"], "GC-PFO's margin", "next best: " + NAMES.get(m["old_next"], m["old_next"]),
+              "next best: " + NAMES.get(m["next"], m["next"]), f"{pct(m['old_margin'])} -> {pct(m['margin'])}", ""]
+             for m in c["margins"]]
+    tasks = s["tasks"]
+    doc.h(3, f"Against the {other} scale")
+    doc.p(f"What moved from the committed {other} study ({c['path']}; B = "
+          + ", ".join(f"{o['budget'][t]:,} on {t}" for t in tasks if t in o["budget"])
+          + f", seeds {o['seeds']}, task settings {json.dumps({t: o['tasks'][t] for t in tasks if t in o['tasks']})}) "
+          f"to this one (B = " + ", ".join(f"{sc.budget[t]:,}" for t in tasks) + f", seeds {list(sc.seeds)}): each "
+          "algorithm's mean confirmed best at its own selected hyperparameters, and GC-PFO's margin over the next best "
+          "baseline.")
+    doc.table(["task", "algorithm", other, sc.name, "improvement", "selected hyperparameters"], rows)
+
+
+def benchmark(doc: Doc, s: dict, sc: Scale, figs: dict):
+    """The benchmark in full: definitions, comparisons, every algorithm's row, the extensions."""
+    doc.h(2, "Benchmark (paper: Benchmarks and Results)")
+    doc.p("L_init is the mean confirmed loss of designs drawn from the distribution every algorithm starts from "
+          f"(uniform in [-0.5, 0.5]^n, {sc.init_designs} designs, seed 0). Improvement = (L_init - L_best) / |L_init|; "
+          "each algorithm at its best hyperparameters (lowest mean confirmed best loss over seeds). GC-PFO's margin = "
+          "(imp_GC-PFO - imp_next) / |imp_next| over the best of SGD, Adam, CMA-ES and GA.")
+    comparison(doc, s, sc)
+    _variants(doc, s)
+    _held_out(doc, s)
+    doc.table(["task", "algorithm", "best hyperparameters", "population", "confirmed best (mean ± std)",
+               "as found (mean)", "improvement", "frozen region-iterations (all seeds)"], _full_table(s))
+    ext = s["grid_extensions"]
+    doc.p(f"Grid extensions: a tuned baseline whose selected value was the smallest or largest of its grid was run "
+          f"at the next value beyond it (the grid's spacing, every seed), until the selected value was inside or "
+          f"{sc.grid_extensions} value{'s' if sc.grid_extensions != 1 else ''} beyond the grid's end had been run. "
+          + ("Every extension:" if ext else "None was needed."))
+    if ext:
+        doc.table(["task", "algorithm", "hyperparameter", "values added", "not finished yet", "selected",
+                   "still on an edge"], ext)
+    doc.figure(figs.get("benchmark"), "Confirmed best loss vs evaluations, each algorithm at its best hyperparameters: "
+                                      f"mean over seeds, band min-max ({sc.name} scale).")
+    for t, b in s["benchmark"].items():
+        doc.p(f"{t}: L_init = {b['L_init']:.4g} (nominal design: {b['nominal_loss']:.4g}).")
+    timestep(doc, s)
+
+
+def _timestep_tables(s: dict, factors: list) -> tuple[list, list]:
+    rows, lines = [], []
+    for t, by in s["timestep"].items():
+        for algo, v in by.items():
+            cols = [f"{v['mean'][f]:.4g} ± {v['std'][f]:.2g}" for f in factors]
+            rows.append([t, NAMES[algo], *cols, f"{v['moved']:.3g}", f"{v['rank']} of {v['of']}"])
+        at = s["timestep_best"][t]
+        lines.append(f"{t}: best at dt {NAMES[at['1']]}, at dt / {factors[-1]} {NAMES[at[factors[-1]]]}"
+                     + (f"; GC-PFO ranks {by['gc-pfo']['rank']} of {len(by)} there" if "gc-pfo" in by else ""))
+    return rows, lines
+
+
+def timestep(doc: Doc, s: dict):
+    """The time-step check (codescape; not in the paper)."""
+    if "timestep" not in s:
+        return
+    factors = s["timestep_factors"]
+    doc.h(3, "Time-step check (codescape; not in the paper)")
+    doc.p("Each algorithm's confirmed best design of every seed, at its selected setting, evaluated again alone in "
+          "float64 with the time step divided by f over the same span of time: (T - 1) f + 1 positions and the "
+          "damping per step raised to 1/f, so the same damping per second (codescape.tasks.refined). The benchmark "
+          "is the paper's model at its time step (f = 1); a loss that moves when the step shrinks owes that part to "
+          "the time discretisation, not to the robot. Where a gait is chaotic the refined losses need not settle "
+          "either, so the columns are each one sample. The last column ranks the algorithms by the mean at the "
+          "smallest step.")
+    rows, lines = _timestep_tables(s, factors)
+    doc.table(["task", "algorithm", *(f"dt / {f}" if f != "1" else "dt (the benchmark)" for f in factors),
+               f"largest |change| to dt / {factors[-1]}", f"rank at dt / {factors[-1]}"], rows)
+    doc.p("By mean loss: " + "; ".join(lines) + ".")
+    differs = s["timestep_recorded_differs"]
+    if differs:
+        big = differs[0]
+        doc.p(f"The dt column evaluates each design again with the code of this check. For {len(differs)} of "
+              f"{s['timestep_designs']} designs it differs from the confirmed best its run recorded by more than 1e-9; "
+              f"the largest is {abs(big['recorded'] - big['now']):.3g} ({big['cell']}: {big['recorded']:.6g} recorded, "
+              f"{big['now']:.6g} now). The benchmark tables keep the recorded values. "
+              "Both are float64 evaluations of the same design: a chaotic gait turns a last-bit difference between two "
+              f"compiled programs into a different loss. {sum(d['other_build'] for d in differs)} of the {len(differs)} "
+              "were computed at another commit or on another machine than their run (the records' git_commit, "
+              "platform, cpu and cpu_features); XLA compiles for the CPU it runs on, so the same code and versions can "
+              "round differently on two machines.")
+    rows = [[t, "dt" if f == "1" else f"dt / {f}", f"{m['L_init']:.4g}", pct(m["improvement"]),
+             f"{NAMES[m['next']]} {pct(m['next_improvement'])}", pct(m["margin"])]
+            for t, by in s["timestep"].items() if "margin" in by.get("gc-pfo", {})
+            for f, m in by["gc-pfo"]["margin"].items()]
+    if rows:
+        doc.p("The headline's margin with every loss at the same time step, L_init included (the mean loss of the "
+              "benchmark's initial designs at that step)" + (": at dt it is the headline's margin but for the designs "
+                                                             "whose loss at dt moved (above), which enter with their "
+                                                             "loss now." if differs else ":"))
+        doc.table(["task", "time step", "L_init", "GC-PFO improvement", "next best (improvement)", "margin"], rows)

@@ -1,0 +1,100 @@
+"""The report's sections after the benchmark, from the summary: sample efficiency, exploration,
+the ablation (and each variant's own) and the best co-designs."""
+
+from __future__ import annotations
+
+import json
+
+from ..names import NAMES
+from ..scales import Scale
+from .doc import Doc, pct
+
+__all__ = ["efficiency", "exploration", "ablation", "designs"]
+
+
+def _efficiency_row(t: str, algo: str, f: dict, paper_task: str) -> list:
+    ours = f"{f['median']:.3g}x" if f["median"] is not None else f"> {f['max_factor']:.3g}x (never)"
+    if f["median"] is not None and f["median"] < 1:
+        ours += " (below 1: this baseline beat GC-PFO within B)"
+    per_seed = ", ".join(f"seed {s_}: " + (f"{v:.3g}x" if v is not None else "never") for s_, v in zip(f["seeds"], f["factors"]))
+    if t != paper_task:
+        paper_cell = "— (the paper measures it on Locomotion_155 only)"
+    else:
+        paper_cell = f"{f['paper']:.0f}x" if f["paper"] else "— (paper: not stated)"
+    return [t, NAMES[algo], ours, f"{f['reached']}/{f['runs']}", per_seed, paper_cell]
+
+
+def efficiency(doc: Doc, s: dict, sc: Scale, figs: dict):
+    if "efficiency" not in s:
+        return
+    doc.h(2, "Sample efficiency (paper: Co-Design Space Exploration)")
+    doc.p(f"Each baseline at its best hyperparameters with the restart rule (patience 10, at most 250 iterations "
+          f"per restart) up to M x B = {sc.efficiency_factor} x B evaluations; the factor is the evaluations it "
+          "needed until its confirmed best-so-far reached GC-PFO's mean final confirmed loss, over B (an upper "
+          "bound at the 40 log-spaced confirmation points); '> M' if it never did.")
+    rows = [_efficiency_row(t, a, f, s["efficiency_paper_task"]) for t, by in s["efficiency"].items() for a, f in by.items()]
+    doc.table(["task", "baseline", "evaluations / B to reach GC-PFO (ours, median over seeds that did)",
+               "runs that reached it", "per seed", "paper (Locomotion_155, M = 1000)"], rows)
+    doc.figure(figs.get("efficiency"), f"Sample efficiency ({sc.name} scale): dotted line B, dashed line GC-PFO's mean "
+                                       "final confirmed loss.")
+
+
+def exploration(doc: Doc, s: dict, sc: Scale, figs: dict):
+    if "exploration" not in s:
+        return
+    doc.h(2, f"Exploration (paper: Co-Design Space Exploration), {sc.exploration_task}")
+    if figs.get("exploration_tsne") is None:
+        doc.p("(the exploration cells have not finished)")
+        return
+    doc.figure(figs["exploration_tsne"], f"t-SNE of designs evaluated by each algorithm at its best hyperparameters "
+                                         f"(seed 0; {sc.exploration_keep} designs kept per iteration), coloured by "
+                                         "algorithm and by their loss as evaluated (float32, not confirmed).")
+
+
+def _variant_ablation(doc: Doc, ab: dict, sc: Scale):
+    for v, d in ab["variants"].items():
+        rows = []
+        for k, g in d["rows"].items():
+            label = NAMES[v] if k == "variant" else (f"{NAMES[v].split(' (')[0]} {k}" if k.startswith("w/o") else k)
+            rows.append([label, f"{g['mean']:.4g} ± {g['std']:.2g}", pct(g["improvement"]),
+                         "—" if k == "variant" else pct(g["gap"])])
+        opts = d["options"]
+        doc.p(f"{NAMES[v]}'s own ablation: the paper's ablations run with its options ({json.dumps(opts)}), and PFO "
+              "under the same loss scaling."
+              + (" Its step does not use C (shrinkage 1), so w/o P2 (the kept eigenvalues fall from n to 1) would "
+                 "equal it and is not run." if opts.get("shrinkage") == 1.0 else
+                 f" C has rank at most P = {sc.particles}, so w/o P2 equals the variant while k >= P."))
+        doc.table(["variant", "confirmed best (mean ± std)", "improvement", f"gap to {NAMES[v]}"], rows)
+
+
+def ablation(doc: Doc, s: dict, sc: Scale, figs: dict):
+    ab = s.get("ablation")
+    if not ab:
+        return
+    doc.h(2, f"Ablation (paper: Ablation), {ab['task']}")
+    rows = [[g["label"], f"{g['mean']:.4g} ± {g['std']:.2g}", pct(g["improvement"]),
+             pct(g["gap"]) if g["gap"] is not None else "—", f"{g['paper']}%" if g["paper"] else "—"]
+            for g in ab["rows"].values()]
+    doc.table(["variant", "confirmed best (mean ± std)", "improvement", "gap to GC-PFO (ours)", "gap (paper)"], rows)
+    _variant_ablation(doc, ab, sc)
+    n, p = ab["dim"], ab["particles"]
+    if n > p:
+        doc.p(f"C has rank at most P = {p} (particles per region), so the paper's w/o P2 (k falls "
+              f"from n = {n} to 1) cuts nothing while k >= P: it equals GC-PFO for the first "
+              f"{(n - p) / (n - 1):.0%} of the run. The row 'k from P' lets k fall from P instead.")
+    if ab["iterations"] <= 20:
+        doc.p(f"Note: these runs have {ab['iterations']} iterations; w/o P3 restricts the steps only from iteration 20 "
+              "on (the paper's rule), so at this scale it equals GC-PFO.")
+    doc.figure(figs.get("ablation"), "Ablation: confirmed best loss vs evaluations (mean, band min-max).")
+
+
+def designs(doc: Doc, s: dict, sc: Scale, figs: dict):
+    if "designs" not in s:
+        return
+    doc.h(2, "Best co-designs (paper: Results)")
+    for d in s["designs"]:
+        refined = "".join(f", at dt / {f}: {v:.4g}" for f, v in d["refined"].items())
+        doc.figure(figs.get(f"design_png_{d['task']}"),
+                   f"{d['task']}: the best confirmed design of the benchmark ({d['algo']}, {d['seed']}), loss "
+                   f"{d['loss']:.4g}" + (f" (time-step check{refined})" if refined else ""))
+        doc.figure(figs.get(f"design_gif_{d['task']}"), f"{d['task']}: the same design moving")

@@ -1,0 +1,8 @@
+"""How the report names and colours each algorithm."""
+
+__all__ = ["NAMES", "COLOURS"]
+
+NAMES = {"gc-pfo": "GC-PFO", "pfo": "PFO", "sgd": "SGD", "adam": "Adam", "cma-es": "CMA-ES", "ga": "GA",
+         "gc-pfo-no-p2": "GC-PFO w/o P2", "gc-pfo-no-p3": "GC-PFO w/o P3", "gc-pfo+": "GC-PFO+ (codescape)", "pfo-std": "PFO (standardised losses)"}
+COLOURS = {"gc-pfo": "tab:red", "pfo": "tab:orange", "sgd": "tab:green", "adam": "tab:olive", "cma-es": "tab:blue",
+           "ga": "tab:purple", "gc-pfo-no-p2": "tab:brown", "gc-pfo-no-p3": "tab:pink", "gc-pfo+": "tab:cyan"}

@@ -1,0 +1,99 @@
+"""What every section of the summary starts from, built once from the results."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .. import plan as pl
+from .. import tuning
+from ... import io as cio
+from ..cells import make_task
+from ..results import CellResult, Results
+from ..scales import Scale
+
+__all__ = ["Context", "References", "context", "committed", "COMPARE"]
+
+#: scale -> the scale whose committed results (``docs/results/<name>/summary.json``) its report compares with
+COMPARE = {"paper-locomotion": "laptop", "paper": "laptop"}
+
+
+@dataclass(frozen=True)
+class References:
+    """Committed results a report compares with: another scale's ``summary.json``
+    (``other``: its scale's name, ``other_path``: where it was read) and the variant's held-out
+    runs (``held_out``: one dict per JSON line). None where there is none."""
+
+    other: str | None = None
+    other_summary: dict | None = None
+    other_path: str | None = None
+    laptop_summary: dict | None = None
+    held_out: list | None = None
+
+
+@dataclass
+class Context:
+    """The results with the plan walked once: each task's benchmark cells (extensions included),
+    the selection over them, ``L_init`` per task and the plan per part."""
+
+    results: Results
+    references: References
+    sc: Scale
+    parts: tuple
+    tasks: tuple
+    bench: dict = field(default_factory=dict)       # task -> benchmark cells (grid and extensions)
+    rows_all: list = field(default_factory=list)     # benchmark rows (tuning.benchmark_rows)
+    sel: dict = field(default_factory=dict)          # (task, algo) -> selected configuration
+    selection: pl.Selection | None = None
+    init: dict = field(default_factory=dict)         # task -> the init cell's result
+    plan: dict = field(default_factory=dict)         # part -> planned cells
+
+    def of(self, cells) -> list[CellResult]:
+        return self.results.of(cells)
+
+    def config_rows(self, task: str, algo: str, best: dict) -> list[CellResult]:
+        """Benchmark rows of ``algo`` at its selected configuration ``best``."""
+        return self.of([c for c in self.bench[task] if c.algo == algo and c.hparams == best["hparams"]
+                        and c.population == best["population"]])
+
+    def population(self, task: str) -> int:
+        """GC-PFO's candidates per iteration on ``task`` (the task's default if the scale sets none)."""
+        return int(self.sc.population.get(task) or make_task(task, self.sc.tasks[task]).info.population)
+
+    def dim(self, task: str) -> int:
+        return int(make_task(task, self.sc.tasks[task]).dim)
+
+
+def context(results: Results, references: References) -> Context:
+    sc, tasks = results.scale, results.tasks
+    ctx = Context(results, references, sc, results.parts, tasks)
+    ctx.bench = {t: pl.benchmark(sc, t, results) for t in tasks}
+    ctx.rows_all = tuning.benchmark_rows([results[c.id] for t in tasks for c in ctx.bench[t] if c.id in results])
+    ctx.selection = pl.Selection(ctx.rows_all)
+    ctx.sel = ctx.selection.best
+    ctx.init = {c.task: results.row(c.id).result for c in pl.init_cells(sc, tasks) if c.id in results}
+    ctx.plan = pl.planned(sc, ctx.parts, tasks, results)
+    return ctx
+
+
+def _committed(*parts: str) -> Path | None:
+    """``docs/results/<parts>`` of the checkout in use (the working directory's, else the package's), if it exists."""
+    return next((f for base in (Path.cwd(), Path(__file__).resolve().parents[3])
+                 if (f := base.joinpath("docs", "results", *parts)).exists()), None)
+
+
+def committed(scale_name: str) -> References:
+    """The committed results a study at ``scale_name`` is compared with (:data:`COMPARE`; the
+    laptop study's ``L_init`` and the held-out runs for the variant's table)."""
+    import json
+
+    def summary(name):
+        f = _committed(name, "summary.json")
+        return (f, cio.load_json(f)) if f else (None, None)
+
+    other = COMPARE.get(scale_name)
+    path, theirs = summary(other) if other else (None, None)
+    held = _committed("variant", "held-out.jsonl")
+    recs = [json.loads(line) for line in held.read_text().splitlines() if line.strip()] if held else None
+    return References(other if theirs is not None else None, theirs,
+                      str(path.relative_to(path.parents[3])) if path else None, summary("laptop")[1], recs)

@@ -1,0 +1,157 @@
+"""The benchmark grid and its tuning: the grid per task, its extensions past an edge, and the
+selection of each algorithm's setting, all as functions of the scale and of what has finished.
+
+``finished`` is a mapping ``cell id -> record`` (``cell.json``): :class:`~.cells.OnDisk` while
+the study runs, :class:`~.results.Results` when it is reported. The runner's stage 2 and 3 and
+the summary take their selection from the one function here, :func:`selection`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+from . import definitions as sm
+from .cells import Cell
+from .scales import Scale
+
+__all__ = ["BASELINES", "VARIANTS", "ALGORITHMS", "TUNED", "grid", "benchmark_cells", "extensions", "benchmark",
+           "benchmark_rows", "Selection", "selection", "best_designs", "run_cell", "population_of"]
+
+#: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
+BASELINES = ("sgd", "adam", "cma-es", "ga")
+#: codescape's own GC-PFO variants, benchmarked beside the paper's algorithms (optim/variants.py)
+VARIANTS = ("gc-pfo+",)
+ALGORITHMS = ("gc-pfo", "pfo", *VARIANTS, *BASELINES)
+#: the tuned hyperparameter of each baseline, the one whose grid is extended past an edge
+TUNED = {"sgd": "learning_rate", "adam": "learning_rate", "cma-es": "sigma", "ga": "sigma"}
+
+
+def population_of(scale: Scale, task: str):
+    """The scale's population on ``task`` (None: the task's default)."""
+    return scale.population.get(task)
+
+
+def run_cell(scale, task, algo, hp, seed, budget=None, population=None, **kw) -> Cell:
+    """An optimisation cell on ``task`` at the scale's task settings (budget: the benchmark's)."""
+    return Cell("optimize", task, dict(scale.tasks[task]), algo, dict(hp), int(seed),
+                int(budget or scale.budget[task]), population, **kw)
+
+
+def _keep(scale: Scale, task: str) -> int:
+    return scale.exploration_keep if task == scale.exploration_task else 0
+
+
+def grid(scale: Scale, task: str) -> list[tuple[str, dict, int | None]]:
+    """``(algo, hyperparameters, population)`` of the benchmark on ``task`` (the paper's):
+    GC-PFO and PFO with P particles per region and sigma; SGD (momentum 0.9) and
+    Adam over the learning rates; CMA-ES and GA over sigma x two populations; and codescape's
+    variants (``VARIANTS``) with GC-PFO's settings."""
+    pfo_hp = {"particles": scale.particles, "sigma": scale.sigma}
+    out = [(a, pfo_hp, population_of(scale, task)) for a in ("gc-pfo", "pfo", *VARIANTS)]
+    for algo in ("sgd", "adam"):
+        out += [(algo, {"learning_rate": lr}, population_of(scale, task)) for lr in scale.learning_rates]
+    for algo in ("cma-es", "ga"):
+        out += [(algo, {"sigma": s}, int(p)) for s in scale.evo_sigmas for p in scale.evo_populations[task]]
+    return out
+
+
+def benchmark_cells(scale: Scale, task: str) -> list[Cell]:
+    """The grid's cells on ``task``, every seed (on the exploration task they keep designs)."""
+    return [run_cell(scale, task, a, hp, s, population=p, keep=_keep(scale, task))
+            for a, hp, p in grid(scale, task) for s in scale.seeds]
+
+
+def _grid_value(v: float) -> float:
+    return float(f"{v:.6g}")
+
+
+def extensions(scale: Scale, task: str, rows: list[dict], cells: list[Cell]) -> list[Cell]:
+    """The next wave of grid extensions: for each baseline whose selected value of its tuned
+    hyperparameter (``TUNED``) is the smallest or the largest of those run at its selected
+    population, the next value beyond it with the grid's spacing there (the ratio of the two
+    outermost values: the grids are geometric), every seed; at most
+    ``scale.grid_extensions`` values beyond each end of the scale's grid."""
+    best = sm.select_best([r for r in rows if r["task"] == task])
+    base = {a: sorted({float(c.hparams[k]) for c in benchmark_cells(scale, task) if c.algo == a})
+            for a, k in TUNED.items()}
+    out = []
+    for algo, key in TUNED.items():
+        b = best.get((task, algo))
+        if b is None or key not in b["hparams"] or len(base[algo]) < 2 or not math.isfinite(b["mean"]):
+            continue
+        ran = sorted({float(c.hparams[key]) for c in cells if c.algo == algo and c.population == b["population"]
+                      and set(c.hparams) == {key}})
+        v, lo, hi = float(b["hparams"][key]), ran[0], ran[-1]
+        g = base[algo]
+        if v == lo and sum(x < g[0] for x in ran) < scale.grid_extensions:
+            new = _grid_value(lo * g[0] / g[1])
+        elif v == hi and sum(x > g[-1] for x in ran) < scale.grid_extensions:
+            new = _grid_value(hi * g[-1] / g[-2])
+        else:
+            continue
+        out += [run_cell(scale, task, algo, {key: new}, s, population=b["population"], keep=_keep(scale, task))
+                for s in scale.seeds]
+    return out
+
+
+def benchmark(scale: Scale, task: str, finished: Mapping | None = None) -> list[Cell]:
+    """The benchmark's cells on ``task``: the grid (:func:`benchmark_cells`) and, once they
+    have finished (``finished``: cell id -> record), its extensions past an edge, wave by
+    wave (:func:`extensions`), up to the first wave not yet finished."""
+    cells = benchmark_cells(scale, task)
+    if finished is None:
+        return cells
+    while all(c.id in finished for c in cells):
+        rows = benchmark_rows([finished[c.id] for c in cells])
+        new = extensions(scale, task, rows, cells)
+        if not new:
+            break
+        cells = cells + new
+    return cells
+
+
+def benchmark_rows(records: list[dict]) -> list[dict]:
+    """Flat rows (task, algo, hparams, population, seed, best_loss, id) of optimisation records."""
+    rows = []
+    for r in records:
+        s = r["spec"]
+        if s["kind"] != "optimize":
+            continue
+        rows.append({"task": s["task"], "algo": s["algo"], "hparams": s["hparams"], "population": s["population"],
+                     "seed": s["seed"], "best_loss": r["result"]["best_loss"], "id": r["id"]})
+    return rows
+
+
+class Selection:
+    """Each algorithm's best hyperparameters per task, by mean confirmed best loss
+    over seeds (ties: the first in grid order). ``rows``: the benchmark records."""
+
+    def __init__(self, rows: list[dict]):
+        self.best = sm.select_best(rows)
+
+    def get(self, task: str, algo: str):
+        return self.best.get((task, algo))
+
+
+def selection(scale: Scale, tasks, finished: Mapping) -> Selection:
+    """Each algorithm's selected setting per task over every finished cell of its benchmark,
+    the grid's extensions included (however many runs they took)."""
+    return Selection(benchmark_rows([finished[c.id] for t in tasks for c in benchmark(scale, t, finished)
+                                     if c.id in finished]))
+
+
+def best_designs(scale: Scale, tasks, finished: Mapping) -> dict:
+    """task -> ``best.npz`` of the lowest confirmed loss among its finished benchmark cells."""
+    out = {}
+    for t in tasks:
+        best = None
+        for c in benchmark(scale, t, finished):
+            if c.id not in finished:
+                continue
+            L = finished[c.id]["result"]["best_loss"]
+            if best is None or L < best[0]:
+                best = (L, f"cells/{c.id}/best.npz")
+        if best is not None:
+            out[t] = best[1]
+    return out

@@ -1,0 +1,141 @@
+"""The study's pipeline (store -> results -> summary -> documents): a committed store reported
+again gives its committed numbers; the summary of hand-made results has the numbers worked out
+by hand; the documents are rendered from a summary alone."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from codescape import io as cio
+from codescape.study import load_results, plan as pl, scale, store, summarise
+from codescape.study.cells import Cell, cell_dir
+from codescape.study.documents import render
+from codescape.study.documents.doc import markdown
+from codescape.study.summary import References
+
+FIXTURE = Path(__file__).parent / "data" / "smoke-store"
+#: what a report records of where and when it was written, not of its results
+PROVENANCE = {"commit", "machine", "machines", "configuration"}
+
+
+def numbers(a, b, path="") -> list[str]:
+    """Where the numbers (and strings) of ``a`` differ from, or are missing in, ``b``."""
+    if isinstance(a, dict):
+        return [d for k in a if k not in PROVENANCE
+                for d in (numbers(a[k], b[k], f"{path}/{k}") if isinstance(b, dict) and k in b else [f"{path}/{k}: missing"])]
+    if isinstance(a, list):
+        if not isinstance(b, list) or len(a) != len(b):
+            return [f"{path}: {a!r} != {b!r}"]
+        return [d for i, (x, y) in enumerate(zip(a, b)) for d in numbers(x, y, f"{path}[{i}]")]
+    same = a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+    return [] if same else [f"{path}: {a!r} != {b!r}"]
+
+
+def test_a_committed_store_reported_again_gives_its_committed_numbers(tmp_path):
+    """The smoke study's store (``tests/data/smoke-store``, its cells written at bb9e246 and
+    its summary by the current code, equal to bb9e246's in every number that had): copied into a
+    fresh study directory and summarised again, every number of its ``summary.json``."""
+    root = store.checkout(FIXTURE, tmp_path / "study")
+    got = summarise(load_results(root))
+    committed = cio.load_json(FIXTURE / "summary.json")
+    assert not numbers(committed, got)
+    assert got["progress"]["finished"] == got["progress"]["planned"] == 82
+
+
+# ------------------------------------------------------------------ hand-made results
+
+T = "locomotion_84"
+SC = dataclasses.replace(scale("smoke"), name="hand", tasks={T: {"steps": 50}}, budget={T: 64}, population={T: 16},
+                         seeds=(0, 1, 2), learning_rates=(0.01, 0.1), evo_sigmas=(0.2,), evo_populations={T: (16,)},
+                         grid_extensions=0, efficiency_factor=10, efficiency_seeds=(0, 1, 2), timestep_factors=())
+L_INIT = -0.2
+#: each algorithm's confirmed best per setting (every seed alike); improvement = (L_init - L) / 0.2
+LOSSES = {("gc-pfo", None): -0.3,                         # improvement +0.50
+          ("pfo", None): -0.2, ("gc-pfo+", None): -0.2,   # 0.00
+          ("sgd", 0.01): -0.1, ("sgd", 0.1): -0.05,       # -0.50 (selected: the lower mean), -0.75
+          ("adam", 0.01): 0.0, ("adam", 0.1): 0.0,         # -1.00 (a tie: the first in grid order)
+          ("cma-es", 0.2): -0.12,                          # -0.40
+          ("ga", 0.2): -0.15}                              # -0.25: the next best baseline, below zero
+#: the efficiency runs' confirmed best-so-far per seed; GC-PFO's final loss (the target) is -0.3, B = 64
+CURVES = {"sgd": [[(64, -0.3)], [(64, -0.2), (128, -0.31)], [(64, -0.2), (384, -0.3)]],  # 1, 2, 6 x B
+          "adam": [[(640, -0.1)]] * 3,                                                     # never
+          "cma-es": [[(64, -0.31)]] * 3,                                                   # 1 x B
+          "ga": [[(640, -0.3)], [(640, -0.2)], [(640, -0.2)]]}                             # 10 x B, once
+
+
+def _finish(root: Path, cell: Cell, result: dict):
+    cio.save_json(cell_dir(root, cell) / "cell.json", {"id": cell.id, "spec": cell.spec(), "status": "done",
+                                                       "result": result, "seconds": 60.0, "versions": {}})
+
+
+def _run_result(loss, curve=None):
+    return {"best_loss": loss, "found_best_loss": loss - 0.01, "found_loss": loss - 0.01, "evaluations": 64,
+            "curve": curve or [(64, loss)], "search_seconds": 1.0}
+
+
+@pytest.fixture
+def hand_made(tmp_path):
+    root = tmp_path / "hand"
+    parts, tasks = ("benchmark", "efficiency"), (T,)
+    cio.save_json(root / "study.json", {"scale": SC.record(), "versions": {}, "executor": "in-process", "pack": 0,
+                                        "only": {"parts": list(parts), "tasks": list(tasks)}})
+    for c in pl.init_cells(SC, tasks):
+        _finish(root, c, {"L_init": L_INIT, "losses": [L_INIT], "nominal_loss": -0.1})
+    for c in pl.benchmark_cells(SC, T):
+        v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if c.algo in pl.TUNED else None
+        _finish(root, c, _run_result(LOSSES[(c.algo, v)]))
+    sel = pl.selection(SC, tasks, load_results(root))
+    for c in pl.efficiency_cells(SC, tasks, sel):
+        _finish(root, c, _run_result(min(L for _, L in CURVES[c.algo][c.seed]), CURVES[c.algo][c.seed]))
+    return summarise(load_results(root), References())
+
+
+def test_the_summary_of_hand_made_results_has_the_numbers_worked_out_by_hand(hand_made):
+    s = hand_made
+    b = s["benchmark"][T]
+    assert b["L_init"] == L_INIT
+    assert b["improvement"] == pytest.approx({"gc-pfo": 0.5, "pfo": 0.0, "gc-pfo+": 0.0, "sgd": -0.5, "adam": -1.0,
+                                              "cma-es": -0.4, "ga": -0.25})
+    assert b["selection"]["sgd"]["hparams"] == {"learning_rate": 0.01}
+    assert b["selection"]["adam"]["hparams"] == {"learning_rate": 0.01}  # a tie: the first in grid order
+    # the margin over the next best baseline (GA, improvement -0.25): (0.5 - -0.25) / |-0.25| = +300%
+    assert b["margin"]["next"] == "ga" and b["margin"]["margin"] == pytest.approx(3.0)
+    assert b["margin"]["minus_paper_points"] == pytest.approx(300.0 - 29.0)
+    assert s["margin_mean"] == pytest.approx(3.0)
+    # the variant: (0 - -0.25) / 0.25 over GA, (0 - 0.5) / 0.5 over literal GC-PFO
+    assert b["variant_margin"]["gc-pfo+"] == pytest.approx(1.0)
+    assert b["variant_over_literal"]["gc-pfo+"] == pytest.approx(-1.0)
+    assert b["rows"]["sgd"]["found_mean"] == pytest.approx(-0.11)
+    # SGD and Adam sit on the low edge of their two-value grids (no extension at this scale); CMA-ES and GA
+    # have one value each: no edge
+    assert s["selections_on_an_edge"] == {"edge": 2, "tuned": 4}
+    assert b["rows"]["sgd"]["edge"] and not b["rows"]["ga"]["edge"]
+    # evaluations / B to reach GC-PFO's final loss, the median over the seeds that reached it
+    e = s["efficiency"][T]
+    assert s["efficiency_targets"][T] == pytest.approx(-0.3)
+    assert e["sgd"]["factors"] == [1.0, 2.0, 6.0] and e["sgd"]["median"] == 2.0  # the mean would be 3
+    assert e["adam"]["median"] is None and e["adam"]["reached"] == 0 and e["adam"]["max_factor"] == 10.0
+    assert e["cma-es"]["median"] == 1.0
+    assert e["ga"]["factors"] == [10.0, None, None] and e["ga"]["median"] == 10.0 and e["ga"]["reached"] == 1
+    assert s["progress"]["finished"] == s["progress"]["planned"]
+    assert s["minutes"][T]["runs (benchmark, ablation, readings)"] == pytest.approx(27.0)  # 9 settings x 3 seeds x 1 min
+    assert s["minutes"][T]["time-step check, efficiency and bounds"] == pytest.approx(12.0)
+
+
+def test_the_documents_are_rendered_from_a_summary_alone(hand_made, tmp_path):
+    s = json.loads(json.dumps(hand_made))  # as summary.json holds it
+    md = markdown(render(s))
+    assert md.splitlines()[0] == "# Scale: hand — codescape study report"
+    head = md.index("## Headline")
+    assert head < md.index("## What was run") < md.index("## Benchmark") < md.index("## Configuration, versions")
+    assert f"| {T} | 50.0% | GA -25.0% | 300.0% | 29% (GA) | +271.0 points |" in md
+    assert "| locomotion_84 | SGD | 2x | 3/3 | seed 0: 1x, seed 1: 2x, seed 2: 6x |" in md
+    assert "| locomotion_84 | GA | 10x | 1/3 | seed 0: 10x, seed 1: never, seed 2: never |" in md
+    assert "| locomotion_84 | Adam | > 10x (never) | 0/3 |" in md
+    s["benchmark"][T]["margin"].update(margin=0.123, minus_paper_points=-16.7)  # a section shows what the summary says
+    assert f"| {T} | 50.0% | GA -25.0% | 12.3% | 29% (GA) | -16.7 points |" in markdown(render(s))
