@@ -44,7 +44,8 @@ def _save(fig, out: Path, stem: str) -> list[Path]:
     paths = []
     for ext in ("png", "pdf"):
         buf = io.BytesIO()
-        fig.savefig(buf, format=ext, dpi=150, bbox_inches="tight")
+        # no creation date: the same figure gives the same bytes (a committed store does not churn)
+        fig.savefig(buf, format=ext, dpi=150, bbox_inches="tight", metadata={"CreationDate": None} if ext == "pdf" else None)
         paths.append(atomic_write(out / f"{stem}.{ext}", buf.getvalue()))
     _plt().close(fig)
     return paths
