@@ -87,7 +87,7 @@ def hand_made(tmp_path):
     for c in pl.init_cells(SC, tasks):
         _finish(root, c, {"L_init": L_INIT, "losses": [L_INIT], "nominal_loss": -0.1})
     for c in pl.benchmark_cells(SC, T):
-        v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if c.algo in pl.TUNED else None
+        v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None
         _finish(root, c, _run_result(LOSSES[(c.algo, v)]))
     sel = pl.selection(SC, tasks, load_results(root))
     for c in pl.efficiency_cells(SC, tasks, sel):

@@ -14,7 +14,8 @@ def add_parser(p):
     from ..optim import names
 
     add_task(p)
-    p.add_argument("--algo", default="gc-pfo", help=f"algorithm: {', '.join(names())}")
+    p.add_argument("--algo", default="gc-pfo", help=f"algorithm: {', '.join(names())}, or a path "
+                                                    "module.path:ClassName")
     p.add_argument("--budget", type=int, default=25_000, help="loss evaluations (default 25000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--population", type=int, default=None,
@@ -33,8 +34,7 @@ def run(args) -> int:
     from .. import optim, tasks
     from ..runs import RunDir
 
-    if args.algo not in optim.names():
-        raise ValueError(f"unknown algorithm {args.algo!r}; valid algorithms: {', '.join(optim.names())}")
+    optim.resolve(args.algo)  # a clear error naming the valid algorithms, or what is wrong with a path
     hp, task_cfg = split_sets(args.algo, parse_sets(args.set))
     try:
         task = tasks.make(args.task, **task_cfg)

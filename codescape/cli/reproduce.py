@@ -33,6 +33,10 @@ def add_parser(p):
                    help="a results store (e.g. docs/results/paper-locomotion): its finished cells are taken as done, "
                         "and every cell that finishes, and the report, are written to it in a compact form")
     p.add_argument("--commit", action="store_true", help="with --results: git-commit the store after each cell")
+    p.add_argument("--algorithm", action="append", default=[], metavar="NAME",
+                   help="add an algorithm to the study (a name, or module.path:ClassName): its benchmark grid on every "
+                        "task and the parts that take it at its selected setting; with --results only its cells run "
+                        "(repeatable; docs/your-algorithm.md)")
     p.add_argument("--no-report", action="store_true", help="run the cells only")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(fn=run)
@@ -58,7 +62,8 @@ def run(args) -> int:
     if args.commit and not args.results:
         raise ValueError("--commit needs --results DIR (the store to commit)")
     r = reproduce(args.scale, out, only=args.only, executor=executor, progress=not args.quiet,
-                  report=not args.no_report, pack=args.pack, results=args.results, commit=args.commit)
+                  report=not args.no_report, pack=args.pack, results=args.results, commit=args.commit,
+                  algorithms=args.algorithm)
     n_failed = len(r["failed"])
     print(f"study '{args.scale}': {len(r['cells'])} cells finished, {n_failed} failed; wrote {out}/cells/"
           + (f", {r['report']} and {out}/report.md" if r["report"] else ""))

@@ -1,7 +1,7 @@
 """Optimisers behind one ``init`` / ``ask`` / ``tell`` interface, and the run loop."""
 
-from . import ablations, evolution, gradient, pfo, variants  # noqa: F401 (registers the algorithms)
-from .base import Algorithm, hyperparameters, jitted, make, names, sanitize
+from . import ablations, evolution, gradient, peers, pfo, variants  # noqa: F401 (registers the algorithms)
+from .base import Algorithm, hyperparameters, jitted, make, names, resolve, sanitize
 from .evolution import CMAES, GA
 from .gradient import SGD, Adam
 from .loop import default_population, optimize
@@ -10,9 +10,10 @@ from .result import Result
 from .ablations import GCPFONoP2, GCPFONoP3
 from .pfo import GCPFO, PFO
 from .variants import GCPFOPlus
+from .peers import ASEBO, GuidedES, SepCMAES
 
 __all__ = [
-    "Algorithm", "make", "names", "hyperparameters", "jitted", "sanitize",
-    "GCPFO", "PFO", "GCPFONoP2", "GCPFONoP3", "GCPFOPlus", "SGD", "Adam", "CMAES", "GA",
+    "Algorithm", "make", "names", "resolve", "hyperparameters", "jitted", "sanitize",
+    "GCPFO", "PFO", "GCPFONoP2", "GCPFONoP3", "GCPFOPlus", "SGD", "Adam", "CMAES", "GA", "GuidedES", "SepCMAES", "ASEBO",
     "Result", "optimize", "optimize_many", "default_population",
 ]

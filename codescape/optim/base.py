@@ -22,6 +22,9 @@ sees it (worst, never best), and a gradient with any non-finite entry by zeros.
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import importlib.util
+import itertools
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -30,7 +33,12 @@ import jax.numpy as jnp
 
 from ..config import coerce
 
-__all__ = ["Algorithm", "register", "make", "names", "hyperparameters", "jitted", "sanitize", "sanitized"]
+__all__ = ["Algorithm", "register", "make", "names", "hyperparameters", "jitted", "sanitize", "sanitized", "resolve",
+           "evaluation",
+           "ENTRY_POINTS"]
+
+#: the entry-point group through which an installed package registers algorithm names
+ENTRY_POINTS = "codescape.algorithms"
 
 BOUNDS = ("clip", "evaluate-clipped")
 
@@ -62,6 +70,30 @@ class Algorithm:
     #: its own program (the safe default for a new algorithm). The built-in ones do not: GC-PFO's
     #: schedules read it from the state, and the others do not use it.
     reads_iterations: ClassVar[bool] = True
+    #: with ``uses_grad``: how many of the first candidates of each ``ask`` need a gradient (None:
+    #: all of them); the rest are evaluated without one and told a zero gradient
+    grad_rows: ClassVar[int | None] = None
+
+    # what the study needs to tune it (docs/your-algorithm.md) -----------------
+    #: hyperparameter -> the values its benchmark grid runs (their product), per scale name
+    #: (``"*"``: any scale not named); empty: the algorithm's own defaults
+    tuning: ClassVar[dict] = {}
+    #: the hyperparameter whose grid the study extends past an edge (None: none)
+    tuned: ClassVar[str | None] = None
+    #: the study's population rule: ``"scale"`` (the scale's population on the task, GC-PFO's;
+    #: None there: the task's default) or ``"evolution"`` (each of the scale's evolution populations)
+    populations: ClassVar[str] = "scale"
+
+    @classmethod
+    def study_grid(cls, scale, task: str) -> list[tuple[dict, int | None]]:
+        """``(hyperparameters, population)`` of each setting the study's benchmark runs on ``task``
+        at ``scale`` (a :class:`codescape.study.Scale`): the product of ``tuning``'s values at
+        each population of the ``populations`` rule."""
+        values = cls.tuning.get(scale.name, cls.tuning.get("*", {}))
+        pops = ([int(p) for p in scale.evo_populations[task]] if cls.populations == "evolution"
+                else [scale.population.get(task)])
+        keys = list(values)
+        return [(dict(zip(keys, combo)), p) for combo in itertools.product(*(values[k] for k in keys)) for p in pops]
 
     population: int | None = None
     iterations: int | None = None
@@ -135,6 +167,36 @@ def sanitize(losses, grads=None):
     return losses, grads
 
 
+def evaluation(task, algo: Algorithm, traced: bool = False, rows_per_run: int | None = None):
+    """``X -> (losses, grads or None)``, sanitised (:func:`sanitize`): ``task``'s batched
+    evaluation as ``algo`` needs it: without gradients, with them, or with them for its first
+    ``grad_rows`` candidates only (the rest told a zero gradient). ``traced``: the form for use
+    inside another jitted program; ``rows_per_run``: ``X`` holds several runs' candidates, each
+    run's ``rows_per_run`` in turn (every row then takes a gradient, those past ``grad_rows``
+    zeroed: the same numbers, at the full cost)."""
+    vg = task.evaluator(True) if traced else task.batch_value_and_grad
+    lo = task.evaluator(False) if traced else task.batch_loss
+    k = algo.grad_rows
+    if not algo.uses_grad:
+        return lambda X: sanitize(lo(X), None)
+    if k is None:
+        return lambda X: sanitize(*vg(X))
+    if rows_per_run is not None:
+        def masked(X):
+            L, G = vg(X)
+            first = (jnp.arange(X.shape[0]) % rows_per_run) < k
+            return sanitize(L, jnp.where(first[:, None], G, 0.0))
+
+        return masked
+
+    def split(X):
+        L1, G1 = vg(X[:k])
+        L2 = lo(X[k:])
+        return sanitize(jnp.concatenate([L1, L2]), jnp.concatenate([G1, jnp.zeros_like(X[k:])]))
+
+    return split
+
+
 def sanitized(out, uses_grad: bool):
     """``(losses, grads)`` sanitised (:func:`sanitize`) from an evaluation's output:
     ``(losses, grads)`` for gradient methods, ``losses`` otherwise (grads None)."""
@@ -161,10 +223,19 @@ def register(cls: type[Algorithm]) -> type[Algorithm]:
     return cls
 
 
+def _entry_points() -> dict:
+    """name -> entry point, of the installed packages' group :data:`ENTRY_POINTS`."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINTS)}
+
+
 def names() -> list[str]:
-    """Registered algorithm names."""
-    order = ["gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+", "sgd", "adam", "cma-es", "ga"]
-    return [n for n in order if n in _REGISTRY] + sorted(set(_REGISTRY) - set(order))
+    """Registered algorithm names, those installed packages register (:data:`ENTRY_POINTS`) included."""
+    order = ["gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+", "sgd", "adam", "cma-es", "ga", "guided-es",
+             "sep-cma-es", "asebo"]
+    known = set(_REGISTRY) | set(_entry_points())
+    return [n for n in order if n in known] + sorted(known - set(order))
 
 
 def hyperparameters(name: str) -> list[str]:
@@ -172,14 +243,70 @@ def hyperparameters(name: str) -> list[str]:
     return [f.name for f in dataclasses.fields(_get(name))]
 
 
+def _checked(cls, where: str) -> type[Algorithm]:
+    """``cls`` if it is an :class:`Algorithm` with its own ``init``, ``ask`` and ``tell``."""
+    if not isinstance(cls, type):
+        raise ValueError(f"{where} is a {type(cls).__name__}, not a class: name a subclass of codescape.optim.Algorithm")
+    if not issubclass(cls, Algorithm):
+        raise ValueError(f"{where}: {cls.__name__} is not a codescape.optim.Algorithm; subclass it (a frozen dataclass "
+                         "with init / ask / tell, docs/your-algorithm.md)")
+    missing = [m for m in ("init", "ask", "tell") if getattr(cls, m) is getattr(Algorithm, m)]
+    if missing:
+        raise ValueError(f"{where}: {cls.__name__} does not implement {', '.join(missing)} (the init / ask / tell "
+                         "interface, codescape/optim/base.py)")
+    if not dataclasses.is_dataclass(cls):
+        raise ValueError(f"{where}: {cls.__name__} is not a dataclass; decorate it with @dataclass(frozen=True)")
+    return cls
+
+
+def _from_path(spec: str) -> type[Algorithm]:
+    """The class ``module.path:ClassName`` names, imported on use."""
+    import os
+    import sys
+
+    module, _, attr = spec.partition(":")
+    if not module or not attr:
+        raise ValueError(f"algorithm {spec!r}: a path is 'module.path:ClassName'")
+    if importlib.util.find_spec(module.split(".")[0]) is None and os.getcwd() not in sys.path:
+        sys.path.append(os.getcwd())  # a module of the directory the command runs in (examples/...)
+    try:
+        obj = importlib.import_module(module)
+    except Exception as e:  # an ImportError, or the module's own error
+        raise ValueError(f"algorithm {spec!r}: module {module!r} does not import ({type(e).__name__}: {e})") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            have = sorted(n for n in dir(obj) if isinstance(getattr(obj, n), type) and not n.startswith("_"))
+            raise ValueError(f"algorithm {spec!r}: module {module!r} has no {attr!r}; its classes: {', '.join(have) or 'none'}")
+        obj = getattr(obj, part)
+    return _checked(obj, f"algorithm {spec!r}")
+
+
+def resolve(name: str) -> type[Algorithm]:
+    """The class of algorithm ``name``: a registered name, one an installed package registers
+    through the entry-point group :data:`ENTRY_POINTS`, or a path ``module.path:ClassName``."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    if ":" in name:
+        return _from_path(name)
+    eps = _entry_points()
+    if name in eps:
+        try:
+            obj = eps[name].load()
+        except Exception as e:
+            raise ValueError(f"algorithm {name!r} (entry point {eps[name].value!r} of group {ENTRY_POINTS}) does not "
+                             f"load ({type(e).__name__}: {e})") from None
+        return _checked(obj, f"algorithm {name!r} (entry point {eps[name].value!r})")
+    raise ValueError(f"unknown algorithm {name!r}; valid algorithms: {', '.join(names())}, or a path "
+                     "'module.path:ClassName'")
+
+
 def _get(name: str) -> type[Algorithm]:
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown algorithm {name!r}; valid algorithms: {', '.join(names())}")
-    return _REGISTRY[name]
+    return resolve(name)
 
 
 def make(name: str, **hparams) -> Algorithm:
-    """Build algorithm ``name`` with hyperparameters (strings from the CLI are coerced)."""
+    """Build algorithm ``name`` (:func:`resolve`: a name or ``module.path:ClassName``) with
+    hyperparameters (strings from the CLI are coerced)."""
     cls = _get(name)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(hparams) - set(fields))

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import devices
-from .base import sanitized
+from .base import evaluation
 
 __all__ = ["chunk_program", "many_program", "many_step", "per_run", "Carry", "iteration_outputs"]
 
@@ -61,7 +61,7 @@ def chunk_program(task, algo, plan, chunk: int, K: int, keep_all: bool):
     if key in _PROGRAMS and _PROGRAMS[key][0] is task:
         return _PROGRAMS[key][1]
     a = algo.static()
-    evaluate = task.evaluator(a.uses_grad)
+    evaluate = evaluation(task, a, traced=True)
     K = min(K, plan.population)
 
     def should_restart(c):
@@ -72,7 +72,7 @@ def chunk_program(task, algo, plan, chunk: int, K: int, keep_all: bool):
     def iterate(state, c, root2):
         X, state = a.ask(jax.random.fold_in(root2, c["it"]), state)
         Xe = jnp.clip(X, -1.0, 1.0)
-        L, G = sanitized(evaluate(Xe), a.uses_grad)
+        L, G = evaluate(Xe)
         state = a.tell(state, X, L, G)
         best = jnp.min(L)
         better = best < c["restart_best"]
@@ -141,7 +141,7 @@ def many_program(task, algo, plan, chunk: int, K: int, runs: int):
     if key in _PROGRAMS and _PROGRAMS[key][0] is task:
         return _PROGRAMS[key][1]
     a = algo.static()
-    evaluate = task.evaluator(a.uses_grad)
+    evaluate = evaluation(task, a, traced=True, rows_per_run=plan.population)
     K = min(K, plan.population)
 
     def iterate(states, its, roots):
@@ -149,7 +149,7 @@ def many_program(task, algo, plan, chunk: int, K: int, runs: int):
         X, states = per_run(a.ask, batched)(keys, states)  # (runs, P, n)
         Xe = jnp.clip(X, -1.0, 1.0)
         flat = Xe.reshape(-1, Xe.shape[-1])
-        L, G = sanitized(evaluate(flat), a.uses_grad)
+        L, G = evaluate(flat)
         G = None if G is None else G.reshape(X.shape)
         L = L.reshape(X.shape[:2])
         states = per_run(a.tell, batched)(states, X, L, G)
@@ -205,7 +205,7 @@ def many_step(task, algo, plan, K: int, runs: int):
     def step(states, its, roots):
         X, Xe, states = ask(states, its, roots)
         flat = Xe.reshape(-1, Xe.shape[-1])
-        L, G = sanitized((task.batch_value_and_grad if a.uses_grad else task.batch_loss)(flat), a.uses_grad)
+        L, G = evaluation(task, a, rows_per_run=plan.population)(flat)
         G = None if G is None else G.reshape(X.shape)
         states, outs = tell(states, X, Xe, L.reshape(X.shape[:2]), G)
         outs["valid"] = outs["valid"][:, 0]

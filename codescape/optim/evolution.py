@@ -36,7 +36,18 @@ from evosax.algorithms import CMA_ES, SimpleGA
 
 from .base import Algorithm, register
 
-__all__ = ["CMAES", "GA", "EvoState"]
+__all__ = ["CMAES", "GA", "EvoState", "evosax_strategy"]
+
+
+def evosax_strategy(cls, population: int, dim: int, **kw):
+    """One evosax object per configuration (``kw``: its constructor's other arguments, hashable)."""
+    return _evosax_kw(cls, int(population), int(dim), tuple(sorted(kw.items())))
+
+
+@functools.lru_cache(maxsize=64)
+def _evosax_kw(cls, population: int, dim: int, kw: tuple):
+    with jax.ensure_compile_time_eval():
+        return cls(population_size=population, solution=jnp.zeros(dim), **dict(kw))
 
 
 @functools.lru_cache(maxsize=64)
@@ -69,7 +80,15 @@ class EvoState:
 class _Evosax(Algorithm):
     numeric: ClassVar[tuple[str, ...]] = ("sigma",)
     reads_iterations: ClassVar[bool] = False
+    tuned: ClassVar[str | None] = "sigma"
+    populations: ClassVar[str] = "evolution"
     sigma: float = 0.2
+
+    @classmethod
+    def study_grid(cls, scale, task: str) -> list[tuple[dict, int | None]]:
+        """The scale's sigmas x its two evolution populations (paper: {0.1, 0.2, 0.4, 0.8} x 50 and
+        250 on Locomotion_84, 50 and 500 otherwise)."""
+        return [({"sigma": s}, int(p)) for s in scale.evo_sigmas for p in scale.evo_populations[task]]
 
     def validate(self):
         if not self.sigma > 0:
@@ -82,9 +101,10 @@ class CMAES(_Evosax):
     """``evosax.algorithms.CMA_ES`` with ``std_init = sigma``."""
 
     name: ClassVar[str] = "cma-es"
+    strategy: ClassVar[type] = CMA_ES  # evosax's class (Sep-CMA-ES, optim/peers.py, is the same wrapper)
 
     def _es(self, dim):
-        return _evosax(CMA_ES, self.require("population"), int(dim))
+        return _evosax(self.strategy, self.require("population"), int(dim))
 
     def init(self, key, dim: int, morphology=None) -> EvoState:
         es = self._es(dim)

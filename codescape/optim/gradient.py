@@ -36,6 +36,12 @@ class GradState:
 class _OptaxBaseline(Algorithm):
     uses_grad: ClassVar[bool] = True
     numeric: ClassVar[tuple[str, ...]] = ("learning_rate",)
+    tuned: ClassVar[str | None] = "learning_rate"
+
+    @classmethod
+    def study_grid(cls, scale, task: str) -> list[tuple[dict, int | None]]:
+        """The scale's learning rates (paper: 10, log-spaced over 1e-3..1) at its population."""
+        return [({"learning_rate": lr}, scale.population.get(task)) for lr in scale.learning_rates]
     reads_iterations: ClassVar[bool] = False
     learning_rate: float = 0.01
 

@@ -40,7 +40,7 @@ from ..runs import RunDir
 from ..tasks.base import Task
 from . import compiled
 from .archive import Archive, confirmation_points
-from .base import Algorithm, jitted, make, sanitized
+from .base import Algorithm, evaluation, jitted, make
 from .diagnostics import REGION_COLUMNS, SUMMARY_COLUMNS, summarise
 from .result import Progress, Result
 
@@ -160,8 +160,8 @@ def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_
     return dataclasses.replace(plan, base=base)
 
 
-def _evaluate(task: Task, X, uses_grad: bool):
-    return sanitized((task.batch_value_and_grad if uses_grad else task.batch_loss)(X), uses_grad)
+def _evaluate(task: Task, X, algo: Algorithm):
+    return evaluation(task, algo)(X)
 
 
 def _should_restart(plan: RunPlan, ls: LoopState) -> bool:
@@ -198,7 +198,7 @@ def _step(task, algo, ask, tell, plan: RunPlan, ls: LoopState, state, K: int, ke
     """One iteration, step by step (separately jitted ask, evaluation, tell)."""
     X, state = ask(plan.key(2, ls.it), state)
     Xe = jnp.clip(X, -1.0, 1.0)
-    L, G = _evaluate(task, Xe, algo.uses_grad)
+    L, G = _evaluate(task, Xe, algo)
     state = tell(state, X, L, G)
     Ln = np.asarray(L)
     top = np.argsort(Ln, kind="stable")[: min(K, Ln.size)]

@@ -190,6 +190,11 @@ class GCPFO(Algorithm):
     name: ClassVar[str] = "gc-pfo"
     uses_grad: ClassVar[bool] = True
     numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread", "shrinkage", "grad_step", "trust")
+
+    @classmethod
+    def study_grid(cls, scale, task: str) -> list[tuple[dict, int | None]]:
+        """One setting, the paper's: the scale's particles per region and sigma (paper: 50, 0.2)."""
+        return [({"particles": scale.particles, "sigma": scale.sigma}, scale.population.get(task))]
     reads_iterations: ClassVar[bool] = False  # the schedules read state.hp["iterations"]
 
     particles: int = 50

@@ -107,7 +107,7 @@ class Cell:
         if own is not None and own.id is not None:
             return own.id(self)
         if self.kind == "optimize":
-            parts = [self.algo, _hp_text(self.hparams), f"pop{self.population}-B{self.budget}"
+            parts = [self.algo.replace(":", "."), _hp_text(self.hparams), f"pop{self.population}-B{self.budget}"
                      + ("-restarts" if self.restarts else "") + (f"-keep{self.keep}" if self.keep else "")
                      + (f"-cp{self.confirm_points}" if self.confirm_points != 12 else "")]
         else:

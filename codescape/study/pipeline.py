@@ -16,7 +16,7 @@ __all__ = ["reproduce"]
 
 
 def reproduce(scale="smoke", out="study", only=None, executor=None, progress: bool = True, report: bool = True,
-              pack: int = 0, results=None, commit: bool = False, stop_after: int | None = None) -> dict:
+              pack: int = 0, results=None, commit: bool = False, stop_after: int | None = None, algorithms=()) -> dict:
     """Run the study at ``scale`` into ``out`` (:func:`~.runner.run_study`, whose arguments these
     are), then write its report (``report``); with a results store ``results``, write the
     store's ``study.json``, ``failed.json`` and the report there, committed with ``commit``.
@@ -25,7 +25,7 @@ def reproduce(scale="smoke", out="study", only=None, executor=None, progress: bo
       ``{"dir", "cells", "failed", "report"}`` (``report``: the path of ``report.html`` or None).
     """
     r = run_study(scale, out, only=only, executor=executor, progress=progress, stop_after=stop_after, pack=pack,
-                  results=results, commit=commit)
+                  results=results, commit=commit, algorithms=algorithms)
     path = write_report(load(out)) if report else None
     if results is not None:
         name = get_scale(scale).name

@@ -17,12 +17,12 @@ from collections.abc import Mapping
 
 from .cells import Cell
 from .scales import PARTS, READINGS, TASKS, Scale
-from .tuning import (ALGORITHMS, BASELINES, TUNED, VARIANTS, Selection, benchmark, benchmark_cells, best_designs,
-                     extensions, grid, population_of, run_cell, selection)
+from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, benchmark, benchmark_cells, best_designs,
+                     compared, extensions, grid, population_of, run_cell, selection, tuned_of)
 
 __all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "planned", "benchmark_tasks", "benchmark_cells",
            "benchmark", "extensions", "grid", "selection", "best_designs", "timestep_cells", "exploration_cells",
-           "BASELINES", "VARIANTS", "ALGORITHMS", "TUNED", "ABLATIONS"]
+           "BASELINES", "VARIANTS", "ALGORITHMS", "ABLATIONS", "algorithms", "compared", "tuned_of"]
 
 ABLATIONS = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
 #: the w/o P2 reading where the kept eigenvalues fall from P, not n (optim/ablations.py)
@@ -54,7 +54,7 @@ def exploration_cells(scale: Scale, finished: Mapping, best: dict) -> list[Cell]
     :class:`Selection`'s ``best``), the study's first seed."""
     t = scale.exploration_task
     out = []
-    for algo in ALGORITHMS:
+    for algo in algorithms(scale):
         b = best.get((t, algo))
         if b is not None:
             out += [c for c in benchmark(scale, t, finished) if c.algo == algo and c.hparams == b["hparams"]
@@ -186,13 +186,14 @@ def stage1(scale: Scale, parts, tasks) -> list[Cell]:
 
 
 def efficiency_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
-    """Each baseline at its best hyperparameters with the restart rule, up to ``M x B``
-    (on ``scale.efficiency_tasks`` only, when set)."""
+    """Each baseline (and each algorithm added to the study, :func:`~.tuning.compared`) at its
+    best hyperparameters with the restart rule, up to ``M x B`` (on ``scale.efficiency_tasks``
+    only, when set)."""
     out = []
     for t in tasks:
         if scale.efficiency_tasks is not None and t not in scale.efficiency_tasks:
             continue
-        for algo in BASELINES:
+        for algo in compared(scale):
             best = sel.get(t, algo)
             if best is None:
                 continue
@@ -231,7 +232,7 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     for t in (t for t in tasks if t in tk.refinable()):
         out.append(Cell("timestep", t, dict(scale.tasks[t]), extra={"init": scale.init_designs, "factors": factors}))
         keep = scale.exploration_keep if t == scale.exploration_task else 0
-        for algo in ALGORITHMS:
+        for algo in algorithms(scale):
             best = sel.get(t, algo)
             if best is None:
                 continue

@@ -23,7 +23,8 @@ from . import packing
 from . import plan as pl
 from . import store
 from .cells import Cell, OnDisk, execute, failure_record, is_done, load
-from .scales import Scale, scale as get_scale
+from . import tuning
+from .scales import Scale, from_record, scale as get_scale
 
 __all__ = ["run_study", "InProcess", "Progress"]
 
@@ -151,7 +152,8 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
 
 
 def run_study(scale="smoke", out="study", only=None, executor=None, progress: bool = True,
-              stop_after: int | None = None, pack: int = 0, results=None, commit: bool = False) -> dict:
+              stop_after: int | None = None, pack: int = 0, results=None, commit: bool = False,
+              algorithms=()) -> dict:
     """Run the study's cells at ``scale`` into ``out`` (no report: :func:`~codescape.study.reproduce`).
 
     Args:
@@ -171,12 +173,15 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
         are imported first and count as finished; every cell that finishes is exported to
         it in its compact form.
       commit: with ``results``, commit the store to git after each export.
+      algorithms: algorithms to add to the study (names, or ``module.path:ClassName``): each runs
+        its benchmark grid on every task and every part that takes a benchmark algorithm at its
+        selected setting. Those a study in ``out`` (or its store) already has stay in it.
 
     Returns:
       ``{"dir", "cells", "failed"}``.
     """
-    sc: Scale = get_scale(scale)
     root = Path(out)
+    sc: Scale = _with_algorithms(get_scale(scale), root, results, algorithms)
     parts, tasks = pl.parse_only(only, sc)
     executor = executor or InProcess()
     _write_study_json(root, sc, parts, tasks, executor, pack)
@@ -208,6 +213,21 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
     return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed}
 
 
+def _with_algorithms(sc: Scale, root: Path, results, added) -> Scale:
+    """``sc`` with the algorithms its study already has (in ``root`` or its store) and those
+    ``added``, checked before anything is written (:func:`~.tuning.check_added`)."""
+    import dataclasses
+
+    have = list(sc.algorithms)
+    for f in (root / "study.json", Path(results) / "study.json" if results is not None else None):
+        if f is not None and f.exists():
+            rec = cio.load_json(f)["scale"]
+            if rec["name"] == sc.name:
+                have += [a for a in rec.get("algorithms", []) if a not in have]
+    sc = dataclasses.replace(sc, algorithms=tuple(have))
+    return dataclasses.replace(sc, algorithms=tuning.check_added(sc, added))
+
+
 def _write_study_json(root: Path, sc: Scale, parts, tasks, executor, pack: int) -> None:
     """``study.json``: the scale, versions, executor and selection; a scale of the same name with
     changed sizes reuses every cell still part of it (cells are named by what they compute), and
@@ -217,7 +237,7 @@ def _write_study_json(root: Path, sc: Scale, parts, tasks, executor, pack: int) 
     if old is not None and old["scale"]["name"] != sc.name:
         raise ValueError(f"{root} holds a study at another scale ({old['scale']['name']}); use another --out")
     root.mkdir(parents=True, exist_ok=True)
-    if old is not None and old["scale"] != normalise(sc.record()):
+    if old is not None and normalise(from_record(old["scale"]).record()) != normalise(sc.record()):
         record["changed_from"] = old.get("changed_from", []) + [old["scale"]]
     cio.save_json(root / "study.json", {**record, "executor": executor.name, "pack": int(pack),
                                         "only": {"parts": list(parts), "tasks": list(tasks)}})

@@ -66,6 +66,9 @@ class Scale:
         (:func:`codescape.tasks.refined`), on the tasks that have a refinement;
         empty: no check.
       slice_grid: points per side of the landscape slices.
+      algorithms: algorithms added to the study beside the paper's and codescape's
+        (``codescape reproduce --algorithm NAME``; names or ``module.path:ClassName``),
+        each run through every part that takes a benchmark algorithm at its selected setting.
     """
 
     name: str
@@ -94,6 +97,7 @@ class Scale:
     render_frames: int = 120
     slice_grid: int = 25
     timestep_factors: tuple = (2, 4)
+    algorithms: tuple = ()
 
     def record(self) -> dict:
         return dataclasses.asdict(self)

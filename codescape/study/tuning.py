@@ -15,16 +15,54 @@ from . import definitions as sm
 from .cells import Cell
 from .scales import Scale
 
-__all__ = ["BASELINES", "VARIANTS", "ALGORITHMS", "TUNED", "grid", "benchmark_cells", "extensions", "benchmark",
-           "benchmark_rows", "Selection", "selection", "best_designs", "run_cell", "population_of"]
+__all__ = ["BASELINES", "VARIANTS", "ALGORITHMS", "grid", "benchmark_cells", "extensions", "benchmark",
+           "benchmark_rows", "Selection", "selection", "best_designs", "run_cell", "population_of", "algorithms",
+           "tuned_of", "compared", "check_added", "along"]
 
 #: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
 BASELINES = ("sgd", "adam", "cma-es", "ga")
 #: codescape's own GC-PFO variants, benchmarked beside the paper's algorithms (optim/variants.py)
 VARIANTS = ("gc-pfo+",)
+#: every study's algorithms; a study adds more (``Scale.algorithms``, ``--algorithm``)
 ALGORITHMS = ("gc-pfo", "pfo", *VARIANTS, *BASELINES)
-#: the tuned hyperparameter of each baseline, the one whose grid is extended past an edge
-TUNED = {"sgd": "learning_rate", "adam": "learning_rate", "cma-es": "sigma", "ga": "sigma"}
+
+
+def algorithms(scale: Scale) -> tuple[str, ...]:
+    """The study's algorithms: the paper's, codescape's variants and those added to it."""
+    return (*ALGORITHMS, *scale.algorithms)
+
+
+def compared(scale: Scale) -> tuple[str, ...]:
+    """The algorithms compared with GC-PFO at their selected setting beyond the benchmark
+    (sample efficiency): the paper's baselines and the algorithms added to the study."""
+    return (*BASELINES, *scale.algorithms)
+
+
+def tuned_of(algo: str) -> str | None:
+    """The hyperparameter whose grid the study extends past an edge (the algorithm declares it)."""
+    from .. import optim
+
+    return optim.resolve(algo).tuned
+
+
+def check_added(scale: Scale, added) -> tuple[str, ...]:
+    """The algorithms ``added`` to a study at ``scale`` (beside those it has), checked: each
+    resolves to an algorithm, is not one of the study's own, and has a non-empty grid on every task."""
+    from .. import optim
+
+    out = list(scale.algorithms)
+    for name in added:
+        optim.resolve(name)  # a clear error: unknown name, a path that does not import, no such class, no interface
+        if name in ALGORITHMS:
+            raise ValueError(f"--algorithm {name}: it is one of the study's own algorithms ({', '.join(ALGORITHMS)})")
+        if name in out:
+            continue  # already added: this run resumes it
+        empty = [t for t in scale.tasks if not optim.resolve(name).study_grid(scale, t)]
+        if empty:
+            raise ValueError(f"--algorithm {name}: its study grid is empty on {', '.join(empty)} (study_grid / tuning, "
+                             "docs/your-algorithm.md)")
+        out.append(name)
+    return tuple(out)
 
 
 def population_of(scale: Scale, task: str):
@@ -43,17 +81,14 @@ def _keep(scale: Scale, task: str) -> int:
 
 
 def grid(scale: Scale, task: str) -> list[tuple[str, dict, int | None]]:
-    """``(algo, hyperparameters, population)`` of the benchmark on ``task`` (the paper's):
-    GC-PFO and PFO with P particles per region and sigma; SGD (momentum 0.9) and
-    Adam over the learning rates; CMA-ES and GA over sigma x two populations; and codescape's
-    variants (``VARIANTS``) with GC-PFO's settings."""
-    pfo_hp = {"particles": scale.particles, "sigma": scale.sigma}
-    out = [(a, pfo_hp, population_of(scale, task)) for a in ("gc-pfo", "pfo", *VARIANTS)]
-    for algo in ("sgd", "adam"):
-        out += [(algo, {"learning_rate": lr}, population_of(scale, task)) for lr in scale.learning_rates]
-    for algo in ("cma-es", "ga"):
-        out += [(algo, {"sigma": s}, int(p)) for s in scale.evo_sigmas for p in scale.evo_populations[task]]
-    return out
+    """``(algo, hyperparameters, population)`` of the benchmark on ``task``: every algorithm of the
+    study (:func:`algorithms`) at each setting it declares (``Algorithm.study_grid``). The paper's:
+    GC-PFO and PFO with P particles per region and sigma; SGD (momentum 0.9) and Adam over the
+    learning rates; CMA-ES and GA over sigma x two populations; codescape's variants
+    (``VARIANTS``) with GC-PFO's settings."""
+    from .. import optim
+
+    return [(a, hp, p) for a in algorithms(scale) for hp, p in optim.resolve(a).study_grid(scale, task)]
 
 
 def benchmark_cells(scale: Scale, task: str) -> list[Cell]:
@@ -68,20 +103,20 @@ def _grid_value(v: float) -> float:
 
 def extensions(scale: Scale, task: str, rows: list[dict], cells: list[Cell]) -> list[Cell]:
     """The next wave of grid extensions: for each baseline whose selected value of its tuned
-    hyperparameter (``TUNED``) is the smallest or the largest of those run at its selected
+    hyperparameter (``Algorithm.tuned``) is the smallest or the largest of those run at its selected
     population, the next value beyond it with the grid's spacing there (the ratio of the two
     outermost values: the grids are geometric), every seed; at most
     ``scale.grid_extensions`` values beyond each end of the scale's grid."""
     best = sm.select_best([r for r in rows if r["task"] == task])
-    base = {a: sorted({float(c.hparams[k]) for c in benchmark_cells(scale, task) if c.algo == a})
-            for a, k in TUNED.items()}
+    tuned = {a: k for a in algorithms(scale) if (k := tuned_of(a)) is not None}
+    base = {a: sorted({float(c.hparams[k]) for c in benchmark_cells(scale, task) if c.algo == a and k in c.hparams})
+            for a, k in tuned.items()}
     out = []
-    for algo, key in TUNED.items():
+    for algo, key in tuned.items():
         b = best.get((task, algo))
         if b is None or key not in b["hparams"] or len(base[algo]) < 2 or not math.isfinite(b["mean"]):
             continue
-        ran = sorted({float(c.hparams[key]) for c in cells if c.algo == algo and c.population == b["population"]
-                      and set(c.hparams) == {key}})
+        ran = sorted({float(c.hparams[key]) for c in along(cells, algo, key, b)})
         v, lo, hi = float(b["hparams"][key]), ran[0], ran[-1]
         g = base[algo]
         if v == lo and sum(x < g[0] for x in ran) < scale.grid_extensions:
@@ -90,9 +125,17 @@ def extensions(scale: Scale, task: str, rows: list[dict], cells: list[Cell]) -> 
             new = _grid_value(hi * g[-1] / g[-2])
         else:
             continue
-        out += [run_cell(scale, task, algo, {key: new}, s, population=b["population"], keep=_keep(scale, task))
-                for s in scale.seeds]
+        out += [run_cell(scale, task, algo, {**b["hparams"], key: new}, s, population=b["population"],
+                         keep=_keep(scale, task)) for s in scale.seeds]
     return out
+
+
+def along(cells, algo: str, key: str, best: dict) -> list[Cell]:
+    """The cells of ``algo`` on the line through its selected setting ``best`` along ``key``: its
+    population, its other hyperparameters, any value of ``key``."""
+    others = {k: v for k, v in best["hparams"].items() if k != key}
+    return [c for c in cells if c.algo == algo and c.population == best["population"] and key in c.hparams
+            and set(c.hparams) == set(best["hparams"]) and all(c.hparams[k] == v for k, v in others.items())]
 
 
 def benchmark(scale: Scale, task: str, finished: Mapping | None = None) -> list[Cell]:

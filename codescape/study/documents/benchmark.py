@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import json
 
-from ..names import NAMES
+from ..names import label
 from ..scales import Scale
+from ..tuning import VARIANTS
 from .doc import Doc, pct
 
-__all__ = ["headline", "benchmark", "comparison", "timestep"]
+__all__ = ["headline", "ranking", "benchmark", "comparison", "timestep", "origin"]
 
 _HEAD = "Headline: GC-PFO's margin over the next best baseline (literal reading)"
 
@@ -20,8 +21,8 @@ def _margin_rows(s: dict) -> list[list]:
         if "margin" not in b:
             continue
         m, imps = b["margin"], b["improvement"]
-        rows.append([t, pct(imps["gc-pfo"]), f"{NAMES[m['next']]} {pct(imps[m['next']])}", pct(m["margin"]),
-                     f"{m['paper']:.0f}%" + (f" ({NAMES[m['paper_next']]})" if m["paper_next"] else ""),
+        rows.append([t, pct(imps["gc-pfo"]), f"{label(m['next'])} {pct(imps[m['next']])}", pct(m["margin"]),
+                     f"{m['paper']:.0f}%" + (f" ({label(m['paper_next'])})" if m["paper_next"] else ""),
                      f"{m['minus_paper_points']:+.1f} points"])
     return rows
 
@@ -48,6 +49,34 @@ def headline(doc: Doc, s: dict, sc: Scale):
           "edge of their grid after its extension"
           + ("; every loss is the paper's model at its time step, and the time-step check below says how much "
              "of it the step gives." if sc.timestep_factors else "."))
+    ranking(doc, s)
+
+
+def origin(algo: str, s: dict) -> str:
+    """Whose algorithm: the paper's, codescape's own variant, or one added to this study."""
+    if algo in s.get("added_algorithms", []):
+        return "added (not the paper's)"
+    return "codescape (not the paper's)" if algo in VARIANTS else "the paper's"
+
+
+def ranking(doc: Doc, s: dict):
+    """Every algorithm of the study ranked by improvement on each task, and who wins it."""
+    rows, wins = [], []
+    for t, b in s["benchmark"].items():
+        over = b.get("over_best_baseline")
+        for i, a in enumerate(b["ranking"]):
+            rows.append([t, i + 1, label(a), origin(a, s), pct(b["improvement"][a]),
+                         pct(over["margin"][a]) if over else "—"])
+        if b["winner"]:
+            w = b["winner"]
+            wins.append(f"{t}: {label(w)}" + (f" ({origin(w, s)})" if w in s.get("added_algorithms", []) else ""))
+    if not rows:
+        return
+    doc.h(3, "Every algorithm in the study, ranked")
+    doc.p("Each algorithm at its selected setting, by its improvement over L_init; the last column is its margin over "
+          "the best of the paper's baselines on that task ((imp - imp_best) / |imp_best|). Who wins each task: "
+          + "; ".join(wins) + ".")
+    doc.table(["task", "rank", "algorithm", "whose", "improvement", "margin over the best paper baseline"], rows)
 
 
 def _full_table(s: dict) -> list[list]:
@@ -56,7 +85,8 @@ def _full_table(s: dict) -> list[list]:
         for algo, r in b["rows"].items():
             best = b["selection"][algo]
             frozen = f"{r['frozen'][0]} of {r['frozen'][1]}" if r["frozen"] else "—"
-            rows.append([t, NAMES[algo], json.dumps(best["hparams"]) + (" (edge of the grid)" if r["edge"] else ""),
+            name = label(algo) + ("" if origin(algo, s) == "the paper's" else f" ({origin(algo, s)})")
+            rows.append([t, name, json.dumps(best["hparams"]) + (" (edge of the grid)" if r["edge"] else ""),
                          best["population"], f"{best['mean']:.4g} ± {best['std']:.2g}", r["found_mean"],
                          pct(b["improvement"][algo]), frozen])
     return rows
@@ -67,7 +97,7 @@ def _variants(doc: Doc, s: dict):
     for t, b in s["benchmark"].items():
         for v, mv in b.get("variant_margin", {}).items():
             nxt = b["margin"]["next"]
-            rows.append([t, NAMES[v], pct(b["improvement"][v]), f"{NAMES[nxt]} {pct(b['improvement'][nxt])}", pct(mv),
+            rows.append([t, label(v), pct(b["improvement"][v]), f"{label(nxt)} {pct(b['improvement'][nxt])}", pct(mv),
                          pct(b["variant_over_literal"][v])])
     if not rows:
         return
@@ -90,7 +120,7 @@ def _held_out(doc: Doc, s: dict):
           "in float64. Each row compares on the seeds every configuration has run.")
     doc.table(["task", "B", "GC-PFO+ confirmed best (mean)", "best baseline (mean)", "margin", "margin over literal GC-PFO",
                "seeds", "baselines not run yet"],
-              [[r["task"], f"{r['budget']:,}", f"{r['loss']:.4g}", f"{NAMES.get(r['best'], r['best'])} {r['best_loss']:.4g}",
+              [[r["task"], f"{r['budget']:,}", f"{r['loss']:.4g}", f"{label(r['best'])} {r['best_loss']:.4g}",
                 pct(r["margin"]), pct(r["over_literal"]), ", ".join(map(str, r["seeds"])), ", ".join(r["missing"]) or "—"]
                for r in rows])
 
@@ -101,11 +131,11 @@ def comparison(doc: Doc, s: dict, sc: Scale):
     if not c:
         return
     other, o = s["compared_with"], c["other"]
-    rows = [[r["task"], NAMES[r["algo"]], f"{r['old_mean']:.4g} ({r['old_seeds']} seeds)",
+    rows = [[r["task"], label(r["algo"]), f"{r['old_mean']:.4g} ({r['old_seeds']} seeds)",
              f"{r['mean']:.4g} ({r['seeds']} seeds)", f"{pct(r['old_improvement'])} -> {pct(r['improvement'])}",
              f"{json.dumps(r['old_hparams'])} -> {json.dumps(r['hparams'])}"] for r in c["rows"]]
-    rows += [[m["task"], "GC-PFO's margin", "next best: " + NAMES.get(m["old_next"], m["old_next"]),
-              "next best: " + NAMES.get(m["next"], m["next"]), f"{pct(m['old_margin'])} -> {pct(m['margin'])}", ""]
+    rows += [[m["task"], "GC-PFO's margin", "next best: " + label(m["old_next"]),
+              "next best: " + label(m["next"]), f"{pct(m['old_margin'])} -> {pct(m['margin'])}", ""]
              for m in c["margins"]]
     tasks = s["tasks"]
     doc.h(3, f"Against the {other} scale")
@@ -150,9 +180,9 @@ def _timestep_tables(s: dict, factors: list) -> tuple[list, list]:
     for t, by in s["timestep"].items():
         for algo, v in by.items():
             cols = [f"{v['mean'][f]:.4g} ± {v['std'][f]:.2g}" for f in factors]
-            rows.append([t, NAMES[algo], *cols, f"{v['moved']:.3g}", f"{v['rank']} of {v['of']}"])
+            rows.append([t, label(algo), *cols, f"{v['moved']:.3g}", f"{v['rank']} of {v['of']}"])
         at = s["timestep_best"][t]
-        lines.append(f"{t}: best at dt {NAMES[at['1']]}, at dt / {factors[-1]} {NAMES[at[factors[-1]]]}"
+        lines.append(f"{t}: best at dt {label(at['1'])}, at dt / {factors[-1]} {label(at[factors[-1]])}"
                      + (f"; GC-PFO ranks {by['gc-pfo']['rank']} of {len(by)} there" if "gc-pfo" in by else ""))
     return rows, lines
 
@@ -187,7 +217,7 @@ def timestep(doc: Doc, s: dict):
               "platform, cpu and cpu_features); XLA compiles for the CPU it runs on, so the same code and versions can "
               "round differently on two machines.")
     rows = [[t, "dt" if f == "1" else f"dt / {f}", f"{m['L_init']:.4g}", pct(m["improvement"]),
-             f"{NAMES[m['next']]} {pct(m['next_improvement'])}", pct(m["margin"])]
+             f"{label(m['next'])} {pct(m['next_improvement'])}", pct(m["margin"])]
             for t, by in s["timestep"].items() if "margin" in by.get("gc-pfo", {})
             for f, m in by["gc-pfo"]["margin"].items()]
     if rows:

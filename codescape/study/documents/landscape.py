@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from ..names import NAMES
+from ..names import label
 from ..paper import PAPER
 from ..scales import Scale
 from ..summary.landscape import WHY
@@ -99,10 +99,10 @@ def readings(doc: Doc, s: dict, sc: Scale, figs: dict):
     seeds = s["readings_seeds"]
     for t, by in s["readings"].items():
         rows = []
-        for label, v in by.items():
+        for reading, v in by.items():
             gc, pfo = v["gc-pfo"], v["pfo"]
             diff = (np.mean(gc) - np.mean(pfo)) if gc and pfo else None
-            rows.append([label, _mean(gc), _mean(v["gc-pfo-no-p2"]), _mean(v["gc-pfo-no-p3"]), _mean(pfo),
+            rows.append([reading, _mean(gc), _mean(v["gc-pfo-no-p2"]), _mean(v["gc-pfo-no-p3"]), _mean(pfo),
                          f"{diff:+.4g}" if diff is not None else "—"])
         iters = s["readings_iterations"][t]
         doc.p(f"{t}: mean confirmed best loss over {len(seeds)} seeds {seeds} (B = {sc.budget[t]}, {iters} "
@@ -113,7 +113,7 @@ def readings(doc: Doc, s: dict, sc: Scale, figs: dict):
         doc.p("CMA-ES and GA at their selected hyperparameters, told the clipped samples ('clip') or their own "
               "unclipped samples, evaluated clipped ('evaluate-clipped').")
         doc.table(["algorithm", "bounds", "hyperparameters", "confirmed best (mean ± std)"],
-                  [[NAMES[b["algo"]], b["bounds"], json.dumps(b["hparams"]), f"{b['mean']:.4g} ± {b['std']:.2g}"]
+                  [[label(b["algo"]), b["bounds"], json.dumps(b["hparams"]), f"{b['mean']:.4g} ± {b['std']:.2g}"]
                    for b in s["bounds"].get(t, [])])
     doc.figure(figs.get("gcpfo_diagnostics"), "GC-PFO's inner workings over iterations (literal reading, benchmark "
                                               "runs, every seed).")
@@ -124,7 +124,7 @@ def _why(doc: Doc, s: dict):
     out = s.get("why_literal_loses")
     if not out:
         return
-    rows = [[t, NAMES[a], f"{m['confirmed_best']:.4g}", *(f"{m[c]:.3g}" for c in WHY), m["seeds"]]
+    rows = [[t, label(a), f"{m['confirmed_best']:.4g}", *(f"{m[c]:.3g}" for c in WHY), m["seeds"]]
             for t, by in out.items() for a, m in by.items()]
     doc.h(3, "Why the literal algorithm loses here")
     doc.p("Per task, literal GC-PFO beside codescape's variant at the benchmark's settings: the mean over "

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from ..names import NAMES
+from ..names import label
 from ..scales import Scale
 from .doc import Doc, pct
 
@@ -21,7 +21,7 @@ def _efficiency_row(t: str, algo: str, f: dict, paper_task: str) -> list:
         paper_cell = "— (the paper measures it on Locomotion_155 only)"
     else:
         paper_cell = f"{f['paper']:.0f}x" if f["paper"] else "— (paper: not stated)"
-    return [t, NAMES[algo], ours, f"{f['reached']}/{f['runs']}", per_seed, paper_cell]
+    return [t, label(algo), ours, f"{f['reached']}/{f['runs']}", per_seed, paper_cell]
 
 
 def efficiency(doc: Doc, s: dict, sc: Scale, figs: dict):
@@ -55,16 +55,16 @@ def _variant_ablation(doc: Doc, ab: dict, sc: Scale):
     for v, d in ab["variants"].items():
         rows = []
         for k, g in d["rows"].items():
-            label = NAMES[v] if k == "variant" else (f"{NAMES[v].split(' (')[0]} {k}" if k.startswith("w/o") else k)
-            rows.append([label, f"{g['mean']:.4g} ± {g['std']:.2g}", pct(g["improvement"]),
+            name = label(v) if k == "variant" else (f"{label(v).split(' (')[0]} {k}" if k.startswith("w/o") else k)
+            rows.append([name, f"{g['mean']:.4g} ± {g['std']:.2g}", pct(g["improvement"]),
                          "—" if k == "variant" else pct(g["gap"])])
         opts = d["options"]
-        doc.p(f"{NAMES[v]}'s own ablation: the paper's ablations run with its options ({json.dumps(opts)}), and PFO "
+        doc.p(f"{label(v)}'s own ablation: the paper's ablations run with its options ({json.dumps(opts)}), and PFO "
               "under the same loss scaling."
               + (" Its step does not use C (shrinkage 1), so w/o P2 (the kept eigenvalues fall from n to 1) would "
                  "equal it and is not run." if opts.get("shrinkage") == 1.0 else
                  f" C has rank at most P = {sc.particles}, so w/o P2 equals the variant while k >= P."))
-        doc.table(["variant", "confirmed best (mean ± std)", "improvement", f"gap to {NAMES[v]}"], rows)
+        doc.table(["variant", "confirmed best (mean ± std)", "improvement", f"gap to {label(v)}"], rows)
 
 
 def ablation(doc: Doc, s: dict, sc: Scale, figs: dict):

@@ -9,20 +9,21 @@ import numpy as np
 from .. import plan as pl
 from .. import definitions as sm
 from .. import variant
-from ..names import NAMES
+from .. import tuning
+from ..names import label
 from ..paper import PAPER
 from .context import Context
 
 __all__ = ["benchmark", "extension_rows", "compare", "held_out"]
 
 
-def _grid(ctx: Context, task, algo, population, pending: bool = False) -> tuple[str, list[float], list[float]]:
-    """``(hyperparameter, the scale's grid, the values run past it)`` of a tuned baseline at
-    one population; a value counts as run once every seed of it has finished (``pending``:
-    the values planned past the grid that have not)."""
-    key = pl.TUNED[algo]
-    cells = [c for c in ctx.bench[task] if c.algo == algo and set(c.hparams) == {key} and c.population == population]
-    base = sorted({float(c.hparams[key]) for c in pl.benchmark_cells(ctx.sc, task) if c.algo == algo})
+def _grid(ctx: Context, task, algo, best, pending: bool = False) -> tuple[str, list[float], list[float]]:
+    """``(hyperparameter, the scale's grid, the values run past it)`` of a tuned algorithm along
+    its tuned hyperparameter through its selected setting ``best``; a value counts as run once
+    every seed of it has finished (``pending``: the values planned past the grid that have not)."""
+    key = pl.tuned_of(algo)
+    cells = tuning.along(ctx.bench[task], algo, key, best)
+    base = sorted({float(c.hparams[key]) for c in pl.benchmark_cells(ctx.sc, task) if c.algo == algo and key in c.hparams})
     done: dict = {}
     for c in cells:
         v = float(c.hparams[key])
@@ -34,30 +35,30 @@ def _grid(ctx: Context, task, algo, population, pending: bool = False) -> tuple[
 def on_edge(ctx: Context, task, algo, best) -> bool:
     """Whether the selected value is still the smallest or largest run (after any extension:
     then the limit of ``grid_extensions`` was reached)."""
-    if algo not in pl.TUNED or pl.TUNED[algo] not in best["hparams"]:
+    key = pl.tuned_of(algo)
+    if key is None or key not in best["hparams"]:
         return False
-    key, base, ext = _grid(ctx, task, algo, best["population"])
+    key, base, ext = _grid(ctx, task, algo, best)
     ran = sorted(base + ext)
     return len(ran) >= 2 and float(best["hparams"][key]) in (ran[0], ran[-1])
 
 
 def extension_rows(ctx: Context) -> list[list]:
-    """Every tuned baseline whose grid was extended (or is waiting for its extension)."""
+    """Every tuned algorithm whose grid was extended (or is waiting for its extension)."""
     rows = []
     for t in ctx.tasks:
-        for algo in pl.TUNED:
+        for algo in (a for a in pl.algorithms(ctx.sc) if pl.tuned_of(a) is not None):
             best = ctx.sel.get((t, algo))
-            if best is None:
+            if best is None or pl.tuned_of(algo) not in best["hparams"]:
                 continue
-            key, base, ext = _grid(ctx, t, algo, best["population"])
-            waiting = _grid(ctx, t, algo, best["population"], pending=True)[2]
+            key, base, ext = _grid(ctx, t, algo, best)
+            waiting = _grid(ctx, t, algo, best, pending=True)[2]
             if ext or waiting:
                 edge = on_edge(ctx, t, algo, best)
                 still = (f"yes: the limit ({ctx.sc.grid_extensions} beyond the grid) was reached" if edge and not waiting
                          else "yes: its extension has not finished" if edge else "no")
-                rows.append([t, NAMES[algo], key,
-                             ", ".join(f"{v:.3g}" for v in ext) or "—", ", ".join(f"{v:.3g}" for v in waiting) or "—",
-                             f"{best['hparams'][key]:.3g}", still])
+                rows.append([t, label(algo), key, ", ".join(f"{v:.3g}" for v in ext) or "—",
+                             ", ".join(f"{v:.3g}" for v in waiting) or "—", f"{best['hparams'][key]:.3g}", still])
     return rows
 
 
@@ -73,7 +74,7 @@ def _frozen(rows) -> list | None:
 def _task(ctx: Context, t: str) -> dict:
     Li = ctx.init[t]["L_init"]
     imps, selection, rows = {}, {}, {}
-    for algo in pl.ALGORITHMS:
+    for algo in pl.algorithms(ctx.sc):
         best = ctx.sel.get((t, algo))
         if best is None:
             continue
@@ -93,6 +94,16 @@ def _task(ctx: Context, t: str) -> dict:
         for v in (v for v in pl.VARIANTS if v in imps):
             out.setdefault("variant_margin", {})[v] = sm.margin(imps[v], base[nxt])
             out.setdefault("variant_over_literal", {})[v] = sm.margin(imps[v], imps["gc-pfo"])
+        for a in (a for a in ctx.sc.algorithms if a in imps):  # added to the study: not the paper's
+            out.setdefault("added_margin", {})[a] = sm.margin(imps[a], base[nxt])
+            out.setdefault("added_over_literal", {})[a] = sm.margin(imps[a], imps["gc-pfo"])
+    if base:
+        best_base = max(base, key=base.get)
+        out["over_best_baseline"] = {"baseline": best_base, "margin": {a: sm.margin(v, base[best_base])
+                                                                        for a, v in imps.items()}}
+    ranked = sorted(imps, key=lambda a: -imps[a])
+    out["ranking"] = ranked
+    out["winner"] = ranked[0] if ranked else None
     return out
 
 
@@ -104,11 +115,12 @@ def benchmark(ctx: Context) -> dict:
     if ms:
         out["margin_mean"] = float(np.mean(ms))
         out["margin_mean_paper"] = PAPER["margin_mean"]
-    rows = [r for b in bench.values() for r in b["rows"].values()]
-    tuned = [r for b in bench.values() for a, r in b["rows"].items() if a in pl.TUNED]
-    out["selections_on_an_edge"] = {"edge": sum(r["edge"] for r in rows), "tuned": len(tuned)}
+    own = [(a, r) for b in bench.values() for a, r in b["rows"].items() if a in pl.ALGORITHMS]  # the headline's
+    out["selections_on_an_edge"] = {"edge": sum(r["edge"] for _, r in own),
+                                    "tuned": sum(pl.tuned_of(a) is not None for a, _ in own)}
     out["iterations"] = {t: ctx.sc.budget[t] // ctx.population(t) for t in bench}
     out["grid_extensions"] = extension_rows(ctx)
+    out["added_algorithms"] = list(ctx.sc.algorithms)
     return out
 
 
@@ -124,7 +136,7 @@ def compare(ctx: Context, bench: dict) -> dict:
         tb = theirs.get("benchmark", {}).get(t)
         if not tb or t not in ctx.init:
             continue
-        for algo in pl.ALGORITHMS:
+        for algo in pl.algorithms(ctx.sc):
             mine, old = ctx.sel.get((t, algo)), tb.get("selection", {}).get(algo)
             if mine is None or old is None:
                 continue

@@ -24,7 +24,7 @@ def efficiency(ctx: Context, bench: dict) -> dict:
             continue
         targets[t] = float(gc["mean"])
         gc_cells[t] = [r.id for r in ctx.config_rows(t, "gc-pfo", ctx.sel[(t, "gc-pfo")])]
-        for algo in pl.BASELINES:
+        for algo in pl.compared(sc):
             rows = ctx.of([c for c in pl.efficiency_cells(sc, [t], ctx.selection) if c.algo == algo])
             if not rows:
                 continue

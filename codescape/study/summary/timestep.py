@@ -42,7 +42,7 @@ def _checked(ctx: Context):
     return got, init, differs
 
 
-def _per_algorithm(got: dict, tasks, factors) -> dict:
+def _per_algorithm(got: dict, tasks, factors, algos) -> dict:
     out: dict = {}
     for t in tasks:
         means = {a: {f: float(np.mean([r[f] for r in rs])) for f in factors} for a, rs in got.get(t, {}).items()}
@@ -50,7 +50,7 @@ def _per_algorithm(got: dict, tasks, factors) -> dict:
             continue
         last = factors[-1]
         rank = {a: i + 1 for i, a in enumerate(sorted(means, key=lambda a: means[a][last]))}
-        for algo in pl.ALGORITHMS:
+        for algo in algos:
             if algo not in means:
                 continue
             rs = got[t][algo]
@@ -82,7 +82,7 @@ def timestep(ctx: Context) -> dict:
     if not got:
         return {}
     factors = ["1", *(str(int(f)) for f in ctx.sc.timestep_factors)]
-    out = _per_algorithm(got, ctx.tasks, factors)
+    out = _per_algorithm(got, ctx.tasks, factors, pl.algorithms(ctx.sc))
     _margins(out, init, factors)
     differs.sort(key=lambda d: (abs(d["recorded"] - d["now"]), d["cell"]), reverse=True)
     best = {t: {f: min(by, key=lambda a: np.mean(by[a]["losses"][f])) for f in ("1", factors[-1])}
