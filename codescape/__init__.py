@@ -9,7 +9,7 @@ The layers, bottom up (``docs/architecture.md``): :mod:`codescape.physics`
 
 from . import analysis, io, optim, physics, runs, tasks
 from .optim import optimize, optimize_many
-from .tasks import confirm
+from .tasks import confirm, stability
 
 __version__ = "0.1.0"
-__all__ = ["physics", "tasks", "optim", "runs", "analysis", "io", "optimize", "optimize_many", "confirm", "__version__"]
+__all__ = ["physics", "tasks", "optim", "runs", "analysis", "io", "optimize", "optimize_many", "confirm", "stability", "__version__"]

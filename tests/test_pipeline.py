@@ -37,14 +37,15 @@ def numbers(a, b, path="") -> list[str]:
 
 
 def test_a_committed_store_reported_again_gives_its_committed_numbers(tmp_path):
-    """The smoke study's store (``tests/data/smoke-store``, its cells written at bb9e246 and
-    its summary by the current code, equal to bb9e246's in every number that had): copied into a
-    fresh study directory and summarised again, every number of its ``summary.json``."""
+    """The smoke study's store (``tests/data/smoke-store``: its cells written at bb9e246, the
+    stability part's cells and the second rendering after; its summary by the current code, which
+    equalled bb9e246's in every number that summary had): copied into a fresh study directory and
+    summarised again, every number of its ``summary.json``."""
     root = store.checkout(FIXTURE, tmp_path / "study")
     got = summarise(load_results(root))
     committed = cio.load_json(FIXTURE / "summary.json")
     assert not numbers(committed, got)
-    assert got["progress"]["finished"] == got["progress"]["planned"] == 82
+    assert got["progress"]["finished"] == got["progress"]["planned"] == 126
 
 
 # ------------------------------------------------------------------ hand-made results
@@ -81,7 +82,7 @@ def _run_result(loss, curve=None):
 @pytest.fixture
 def hand_made(tmp_path):
     root = tmp_path / "hand"
-    parts, tasks = ("benchmark", "efficiency"), (T,)
+    parts, tasks = ("benchmark", "efficiency", "stability"), (T,)
     cio.save_json(root / "study.json", {"scale": SC.record(), "versions": {}, "executor": "in-process", "pack": 0,
                                         "only": {"parts": list(parts), "tasks": list(tasks)}})
     for c in pl.init_cells(SC, tasks):
@@ -92,6 +93,12 @@ def hand_made(tmp_path):
     sel = pl.selection(SC, tasks, load_results(root))
     for c in pl.efficiency_cells(SC, tasks, sel):
         _finish(root, c, _run_result(min(L for _, L in CURVES[c.algo][c.seed]), CURVES[c.algo][c.seed]))
+    for c in pl.stability_cells(SC, parts, tasks, sel):  # every design holds but GA's: median -0.17, spread 0.04
+        src = load_results(root).row(c.extra["design"].removeprefix("cells/").removesuffix("/best.npz"))
+        L = src.best_loss
+        spread = {"median": -0.17, "low": -0.19, "high": -0.15} if src.algo == "ga" else {"median": L, "low": L, "high": L}
+        _finish(root, c, {"source": c.extra["design"], "loss": L, **spread, "diverged": False, "losses": [], "eps": 1e-12,
+                          "k": 16, "seed": c.seed})
     return summarise(load_results(root), References())
 
 
@@ -122,6 +129,12 @@ def test_the_summary_of_hand_made_results_has_the_numbers_worked_out_by_hand(han
     assert e["adam"]["median"] is None and e["adam"]["reached"] == 0 and e["adam"]["max_factor"] == 10.0
     assert e["cma-es"]["median"] == 1.0
     assert e["ga"]["factors"] == [10.0, None, None] and e["ga"]["median"] == 10.0 and e["ga"]["reached"] == 1
+    # the stability part: GA's three designs are marked; the headline on the medians: GA's improvement
+    # (-0.2 - -0.17) / 0.2 = -0.15, still the next best: (0.5 - -0.15) / 0.15
+    st = s["stability"]
+    assert st["selected"][T]["ga"] == {"unstable": 3, "measured": 3, "of": 3, "median_mean": pytest.approx(-0.17)}
+    assert st["selected"][T]["sgd"]["unstable"] == 0 and st["unstable"] == 3 and st["measured"] == 21  # 7 algorithms x 3 seeds
+    assert st["stable_margin"][T]["next"] == "ga" and st["stable_margin"][T]["margin"] == pytest.approx(0.65 / 0.15)
     assert s["progress"]["finished"] == s["progress"]["planned"]
     assert s["minutes"][T]["runs (benchmark, ablation, readings)"] == pytest.approx(27.0)  # 9 settings x 3 seeds x 1 min
     assert s["minutes"][T]["time-step check, efficiency and bounds"] == pytest.approx(12.0)
@@ -133,9 +146,11 @@ def test_the_documents_are_rendered_from_a_summary_alone(hand_made, tmp_path):
     assert md.splitlines()[0] == "# Scale: hand — codescape study report"
     head = md.index("## Headline")
     assert head < md.index("## What was run") < md.index("## Benchmark") < md.index("## Configuration, versions")
-    assert f"| {T} | 50.0% | GA -25.0% | 300.0% | 29% (GA) | +271.0 points |" in md
+    assert f"| {T} | 50.0% | GA -25.0% | 300.0% | 433.3% (next best GA) | 29% (GA) | +271.0 points |" in md
+    assert "| -0.3 ± 0 | -0.31 | 50.0% | — | 0 of 3 |" in md  # GC-PFO's row: no design marked
+    assert "3 of the 21 reported designs spread wider than 1e-06" in md
     assert "| locomotion_84 | SGD | 2x | 3/3 | seed 0: 1x, seed 1: 2x, seed 2: 6x |" in md
     assert "| locomotion_84 | GA | 10x | 1/3 | seed 0: 10x, seed 1: never, seed 2: never |" in md
     assert "| locomotion_84 | Adam | > 10x (never) | 0/3 |" in md
     s["benchmark"][T]["margin"].update(margin=0.123, minus_paper_points=-16.7)  # a section shows what the summary says
-    assert f"| {T} | 50.0% | GA -25.0% | 12.3% | 29% (GA) | -16.7 points |" in markdown(render(s))
+    assert f"| {T} | 50.0% | GA -25.0% | 12.3% | 433.3% (next best GA) | 29% (GA) | -16.7 points |" in markdown(render(s))

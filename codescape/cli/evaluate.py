@@ -23,15 +23,21 @@ def run(args) -> int:
     from .. import io as cio
     from .. import tasks
     from ..render import render
+    from ..tasks.stability import TOLERANCE
 
     task = make_task(args.task, parse_sets(args.set))
     finer = [(f, tasks.make(args.task, **tasks.refined(args.task, f, **parse_sets(args.set)))) for f in args.refine]
     x = np.zeros(task.dim) if args.design is None else cio.load_design(args.design, task.dim)
     x = task.space.check(x)
     loss32 = float(task.batch_loss(np.asarray(x, np.float32)[None])[0])
-    loss64 = float(task.confirm(x[None])[0])
+    st = tasks.stability(task, x[None]).row()
+    loss64 = st["loss"]
     print(f"{task.name}: loss {loss64:.6f} (float64, evaluated alone)  {loss32:.6f} (float32, batched path)  "
           f"(design: {'nominal (box centre)' if args.design is None else args.design})")
+    print(f"  spread: {st['k']} copies moved by {st['eps']:g} (the size of rounding): median {st['median']:.9f}, "
+          f"low {st['low']:.9f}, high {st['high']:.9f}" + ("; a copy diverged" if st["diverged"] else "")
+          + ("  (reproducible: within the tolerance)" if st["high"] - st["low"] <= TOLERANCE
+             and not st["diverged"] else "  (wider than the tolerance: another machine may give another loss)"))
     for f, fine in finer:
         print(f"  at dt / {f}: loss {float(fine.confirm(x[None])[0]):.6f} (float64; {fine.config.steps} positions)")
     if args.out:

@@ -38,6 +38,8 @@ from ..config import to_dict
 from ..devices import with_blas_threads
 from ..runs import RunDir
 from ..tasks.base import Task
+from ..tasks.stability import K as STABILITY_K
+from ..tasks.stability import stability as measure_stability
 from . import compiled
 from .archive import Archive, confirmation_points
 from .base import Algorithm, evaluation, jitted, make
@@ -122,6 +124,7 @@ class LoopState:
     regions: list[dict] = field(default_factory=list)
     archive: Archive | None = None
     confirm_seconds: float = 0.0
+    stability: dict | None = None  # the confirmed best's spread, at the end
 
     COUNTERS = ("it", "evals", "restart_idx", "restart_start", "restart_best", "since_improve", "confirm_seconds")
 
@@ -230,10 +233,15 @@ def _fold(task, plan: RunPlan, ls: LoopState, outs: list[dict], points, t_start:
             callback(row, np.asarray(out["X"]), np.asarray(out["L"]))
 
 
-def _finish(task, ls: LoopState, state, algo, record, run) -> Result:
-    """The end of a run: a last confirmation if needed, the files, the Result."""
+def _finish(task, ls: LoopState, state, algo, record, run, copies: int = 0) -> Result:
+    """The end of a run: a last confirmation if needed, the confirmed best's spread under
+    ``copies`` moves the size of rounding (:func:`codescape.tasks.stability`), the files, the Result."""
     if ls.archive is not None and ls.history and not np.isfinite(ls.history[-1]["confirmed_best_loss"]):
         _confirm(task, ls, ls.history[-1])  # a run ended early (budget not a multiple) still ends confirmed
+    if ls.archive is not None and copies and np.all(np.isfinite(ls.archive.best_x)):
+        t0 = time.perf_counter()
+        ls.stability = measure_stability(task, ls.archive.best_x[None], k=copies).row()
+        ls.confirm_seconds += time.perf_counter() - t0
     _save(run, ls, state)
     res = Result(ls.best_x, ls.best_loss, ls.history, state, algo, ls.evals, record, found_loss=ls.best_loss,
                  precision=f"as found ({np.asarray(ls.best_x).dtype})", found_best_loss=ls.best_loss,
@@ -242,7 +250,7 @@ def _finish(task, ls: LoopState, state, algo, record, run) -> Result:
         a = ls.archive
         res = dataclasses.replace(res, best_x=a.best_x, best_loss=a.best_loss, found_loss=a.best_found,
                                   precision="float64", archive_X=a.X, archive_found=a.found,
-                                  archive_confirmed=a.confirmed)
+                                  archive_confirmed=a.confirmed, stability=ls.stability)
     return res
 
 
@@ -263,8 +271,9 @@ def _save(run: RunDir | None, ls: LoopState, state) -> None:
         run.write_table(ls.regions, REGION_COLUMNS, name="diagnostics.csv")
     if ls.archive is not None:
         a = ls.archive
+        spread = {f"stability_{k}": np.asarray(v) for k, v in (ls.stability or {}).items()}
         run.save_best(a.best_x, a.best_loss, found_loss=a.best_found, precision=np.asarray("float64"),
-                      found_best_x=ls.best_x, found_best_loss=ls.best_loss)
+                      found_best_x=ls.best_x, found_best_loss=ls.best_loss, **spread)
     else:
         run.save_best(ls.best_x, ls.best_loss, found_loss=ls.best_loss, precision=np.asarray("as found"))
 
@@ -306,6 +315,7 @@ def optimize(
     archive_size: int = 16,
     compiled_loop: bool | None = None,
     confirm_points: int = 12,
+    stability: int = STABILITY_K,
     **hparams,
 ) -> Result:
     """Minimise ``task`` with algorithm ``algo`` within ``budget`` evaluations.
@@ -336,6 +346,9 @@ def optimize(
       archive_size: ``K``, the designs kept for confirmation.
       confirm_points: log-spaced confirmation points (at least 10 and the end;
         more give a finer confirmed best-loss-vs-evaluations curve).
+      stability: at the end, the confirmed best and this many copies moved by rounding-sized
+        steps are evaluated in float64 (:func:`codescape.tasks.stability`): ``Result.stability``
+        and ``best.npz``'s ``stability_*`` give the loss with its spread; 0: not measured.
       compiled_loop: run the iterations between two checkpoints as one jitted
         program (:mod:`codescape.optim.compiled`); ``False`` runs ask,
         evaluation and tell as separate calls (the reference; same results).
@@ -354,6 +367,8 @@ def optimize(
     record = {**plan.record(), "confirm": bool(confirm), "archive_size": int(archive_size)}
     if confirm_points != 12:  # recorded only when changed, so older run directories still resume
         record["confirm_points"] = int(confirm_points)
+    if stability != STABILITY_K:
+        record["stability"] = int(stability)
     run = RunDir(out) if out is not None else None
 
     ls = LoopState(best_x=np.full(task.dim, np.nan), archive=Archive(archive_size, task.dim) if confirm else None)
@@ -366,7 +381,7 @@ def optimize(
 
     state, algo_obj = _iterate(task, plan, ls, algo_obj, state, run, points, progress, callback, stop_after,
                                compiled_loop, checkpoint_every, int(archive_size))
-    return _finish(task, ls, state, algo_obj, record, run)
+    return _finish(task, ls, state, algo_obj, record, run, copies=int(stability))
 
 
 def _iterate(task, plan, ls, algo_obj, state, run, points, progress, callback, stop_after, compiled_loop,

@@ -24,7 +24,7 @@ from ..devices import with_blas_threads
 from ..runs import RunDir
 from . import compiled
 from .archive import Archive, confirmation_points
-from .loop import LoopState, _finish, _fold, _plan
+from .loop import STABILITY_K, LoopState, _finish, _fold, _plan
 from .result import Progress, Result
 
 __all__ = ["optimize_many", "run_name"]
@@ -115,5 +115,5 @@ def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budg
             hp = {k: getattr(p.base, k) for k in hparams}
             run = RunDir(Path(out) / run_name(p.seed, hp))
             run.write_record(record)
-        results.append(_finish(task, ls, state, algo_r, record, run))
+        results.append(_finish(task, ls, state, algo_r, record, run, copies=STABILITY_K))
     return results

@@ -37,6 +37,9 @@ class Result:
         end: ``(K, dim)`` best distinct designs as found, their as-found and
         float64 losses (None with ``confirm=False``).
       confirm_seconds: wall time spent confirming.
+      stability: the confirmed best's loss with its spread (:func:`codescape.tasks.stability`:
+        ``loss``, ``median``, ``low``, ``high``, ``diverged``, ``eps``, ``k``, ``seed``); None with
+        ``confirm=False``, ``stability=0`` or no finite best.
       regions: per-region diagnostics, one dict per region and iteration
         (``diagnostics.REGION_COLUMNS``; empty for algorithms without regions).
       state: the algorithm's final state.
@@ -60,6 +63,7 @@ class Result:
     archive_X: np.ndarray | None = None
     archive_found: np.ndarray | None = None
     archive_confirmed: np.ndarray | None = None
+    stability: dict | None = None
 
     def column(self, name: str) -> np.ndarray:
         return np.asarray([row[name] for row in self.history])

@@ -18,7 +18,9 @@ Kinds:
 * ``landscape``: :func:`~codescape.analysis.sample_regions`;
 * ``render``: a design as a GIF and a still;
 * ``timestep``: a design's float64 loss at its task's time step and at smaller ones
-  (:func:`codescape.tasks.refined`).
+  (:func:`codescape.tasks.refined`);
+* ``stability``: a design's float64 loss with its spread under moves the size of rounding
+  (:func:`codescape.tasks.stability`).
 
 A module beside this one adds a kind with :func:`register_kind` (:mod:`.packing` adds
 ``pack``); this module knows none of them.
@@ -144,7 +146,7 @@ def inputs(cell: Cell) -> list[str]:
     """Files of *other* cells that ``cell`` reads, relative to the study root (a
     ``render`` or ``timestep`` cell reads its source cell's ``best.npz``): an executor whose workers
     do not share the study directory must send them along."""
-    return [str(cell.extra["design"])] if cell.kind in ("render", "timestep") and "design" in cell.extra else []
+    return [str(cell.extra["design"])] if cell.kind in ("render", "timestep", "stability") and "design" in cell.extra else []
 
 
 def is_done(root, cell: Cell) -> bool:
@@ -243,6 +245,7 @@ def result_of(res) -> dict:
         "frozen_region_iterations": res.frozen_region_iterations[0],
         "region_iterations": res.frozen_region_iterations[1],
         "refused_moves": res.refused_moves,
+        "stability": res.stability,
     }
 
 
@@ -319,8 +322,21 @@ def _timestep(cell: Cell, d: Path, root: Path) -> dict:
     return {"losses": losses, "source": cell.extra.get("design", "init")}
 
 
+def _stability(cell: Cell, d: Path, root: Path) -> dict:
+    """One design's float64 loss with the spread of ``extra["k"]`` copies moved by ``extra["eps"]``."""
+    from ..tasks import stability
+
+    x = np.asarray(cio.load_npz(Path(root) / cell.extra["design"])["x"], np.float64)
+    if not np.all(np.isfinite(x)):  # a run that never found a finite loss: nothing to move
+        return {"source": cell.extra["design"], "loss": float("inf"), "median": float("inf"), "low": float("inf"),
+                "high": float("inf"), "diverged": True, "losses": [], "eps": float(cell.extra["eps"]),
+                "k": int(cell.extra["k"]), "seed": int(cell.seed)}
+    st = stability(task_of(cell), x[None], k=int(cell.extra["k"]), eps=float(cell.extra["eps"]), seed=cell.seed)
+    return {"source": cell.extra["design"], **st.row(), "losses": st.losses[0].tolist()}
+
+
 for _name, _run in (("optimize", _optimize), ("init", _init), ("landscape", _landscape), ("render", _render),
-                    ("timestep", _timestep)):
+                    ("timestep", _timestep), ("stability", _stability)):
     register_kind(_name, _run)
 
 

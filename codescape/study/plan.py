@@ -22,7 +22,8 @@ from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, ben
 
 __all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "planned", "benchmark_tasks", "benchmark_cells",
            "benchmark", "extensions", "grid", "selection", "best_designs", "timestep_cells", "exploration_cells",
-           "BASELINES", "VARIANTS", "ALGORITHMS", "ABLATIONS", "algorithms", "compared", "tuned_of"]
+           "BASELINES", "VARIANTS", "ALGORITHMS", "ABLATIONS", "algorithms", "compared", "tuned_of", "stability_cells",
+           "reported_cells", "selected_cells", "holding_designs", "HOLDS"]
 
 ABLATIONS = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
 #: the w/o P2 reading where the kept eigenvalues fall from P, not n (optim/ablations.py)
@@ -231,16 +232,46 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     factors = [int(f) for f in scale.timestep_factors]
     for t in (t for t in tasks if t in tk.refinable()):
         out.append(Cell("timestep", t, dict(scale.tasks[t]), extra={"init": scale.init_designs, "factors": factors}))
+        out += [Cell("timestep", t, dict(scale.tasks[t]), seed=int(src.seed),
+                     extra={"design": f"cells/{src.id}/best.npz", "factors": factors})
+                for src in selected_cells(scale, [t], sel)]
+    return out
+
+
+def selected_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
+    """Each algorithm's benchmark cells at its selected setting on each task, every seed."""
+    out = []
+    for t in tasks:
         keep = scale.exploration_keep if t == scale.exploration_task else 0
         for algo in algorithms(scale):
             best = sel.get(t, algo)
-            if best is None:
-                continue
-            for s in scale.seeds:
-                src = _run(scale, t, algo, best["hparams"], s, population=best["population"], keep=keep)
-                out.append(Cell("timestep", t, dict(scale.tasks[t]), seed=int(s),
-                                extra={"design": f"cells/{src.id}/best.npz", "factors": factors}))
+            if best is not None:
+                out += [_run(scale, t, algo, best["hparams"], s, population=best["population"], keep=keep)
+                        for s in scale.seeds]
     return out
+
+
+def reported_cells(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
+    """The optimisation cells whose confirmed bests the report shows: each algorithm's selected
+    setting on each task (every seed), and where ``parts`` hold them the ablation, the readings and
+    the bounds."""
+    out = selected_cells(scale, tasks, sel)
+    if "ablation" in parts and scale.ablation_task in tasks:
+        out += ablation_cells(scale)
+    if "readings" in parts:
+        for t in (t for t in scale.readings_tasks if t in tasks):
+            out += readings_cells(scale, t) + bounds_cells(scale, t, sel)
+    return _unique(out)
+
+
+def stability_cells(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
+    """The stability part (codescape, beyond the paper): every reported best design
+    (:func:`reported_cells`) and ``scale.stability_k`` copies moved by ``scale.stability_eps``,
+    each evaluated alone in float64; a cell of its own over the run's ``best.npz``, so that a
+    committed store gains it without recomputing a run."""
+    extra = {"k": int(scale.stability_k), "eps": float(scale.stability_eps)}
+    return [Cell("stability", c.task, dict(c.task_config), seed=c.seed, extra={"design": f"cells/{c.id}/best.npz", **extra})
+            for c in reported_cells(scale, parts, tasks, sel)]
 
 
 def stage2(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
@@ -253,15 +284,59 @@ def stage2(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
         for t in scale.readings_tasks:
             if t in tasks:
                 cells += bounds_cells(scale, t, sel)
+    if "stability" in parts:
+        cells += stability_cells(scale, parts, tasks, sel)
     return _unique(cells)
 
 
-def stage3(scale: Scale, parts, tasks, best_designs: dict) -> list[Cell]:
-    """Render each task's best confirmed design (``best_designs``: task -> best.npz path)."""
+#: a design's loss "holds" at the smallest time step when it moves by at most this share of itself
+HOLDS = 0.02
+
+
+def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mapping) -> dict:
+    """task -> ``best.npz`` of the lowest confirmed loss among the selected settings' designs
+    whose loss holds: at the smallest time step within :data:`HOLDS` of itself (on the tasks with a
+    refinement) and, where the stability part ran, with a spread within
+    :data:`codescape.tasks.stability.TOLERANCE` and no diverged copy."""
+    from .. import tasks as tk
+    from ..tasks.stability import TOLERANCE
+
+    out = {}
+    for t in tasks:
+        checked = {c.extra["design"]: finished[c.id]["result"]["losses"] for c in timestep_cells(scale, [t], sel)
+                   if "design" in c.extra and c.id in finished}
+        spread = {c.extra["design"]: finished[c.id]["result"] for c in stability_cells(scale, parts, [t], sel)
+                  if c.id in finished} if "stability" in parts else None
+        found = []
+        for c in selected_cells(scale, [t], sel):
+            path = f"cells/{c.id}/best.npz"
+            if c.id not in finished:
+                continue
+            L = finished[c.id]["result"]["best_loss"]
+            if t in tk.refinable() and scale.timestep_factors:
+                f = checked.get(path)
+                if f is None or not abs(f[str(int(scale.timestep_factors[-1]))] - L) <= HOLDS * abs(L):
+                    continue
+            if spread is not None:
+                r = spread.get(path)
+                if r is None or r["diverged"] or not r["high"] - r["low"] <= TOLERANCE:
+                    continue
+            found.append((L, path))
+        if found:
+            out[t] = min(found)[1]
+    return out
+
+
+def stage3(scale: Scale, parts, tasks, best_designs: dict, holding: dict | None = None) -> list[Cell]:
+    """Render each task's best confirmed design (``best_designs``: task -> best.npz path) and,
+    where it is another one, its best design whose loss holds (``holding``, :func:`holding_designs`)."""
     if "designs" not in parts:
         return []
-    return [Cell("render", t, dict(scale.tasks[t]), extra={"design": str(best_designs[t]), "frames": scale.render_frames})
-            for t in tasks if t in best_designs]
+    out = []
+    for t in tasks:
+        for d in dict.fromkeys(x for x in ((best_designs or {}).get(t), (holding or {}).get(t)) if x):
+            out.append(Cell("render", t, dict(scale.tasks[t]), extra={"design": str(d), "frames": scale.render_frames}))
+    return out
 
 
 def benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
@@ -281,10 +356,12 @@ def planned(sc: Scale, parts, tasks, finished: Mapping) -> dict[str, list]:
     bench = {t: benchmark(sc, t, finished) for t in tasks}
     sel = selection(sc, tasks, finished)
     best = best_designs(sc, tasks, finished)
+    holding = holding_designs(sc, parts, tasks, sel, finished)
     out = {}
     for part in parts:
         cells = stage1(sc, [part], tasks) + [c for t in benchmark_tasks(sc, [part], tasks) for c in bench[t]]
-        cells += stage2(sc, [part], tasks, sel) + stage3(sc, [part], tasks, best)
+        cells += (stage2(sc, [part], tasks, sel) if part != "stability" else stability_cells(sc, parts, tasks, sel))
+        cells += stage3(sc, [part], tasks, best, holding)
         out[part] = list({c.id: c for c in cells}.values())
     return out
 

@@ -208,7 +208,8 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
         # the grid is final: the store keeps the kept designs of the selected settings only
         store.prune_explored(Path(results), [c.id for c in pl.exploration_cells(sc, done, sel.best)])
     r2 = stage("2/3", pl.stage2(sc, parts, tasks, sel))
-    r3 = stage("3/3", pl.stage3(sc, parts, tasks, pl.best_designs(sc, tasks, done)))
+    r3 = stage("3/3", pl.stage3(sc, parts, tasks, pl.best_designs(sc, tasks, done),
+                                pl.holding_designs(sc, parts, tasks, sel, done)))
     cio.save_json(root / "failed.json", failed)
     return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed}
 

@@ -18,7 +18,7 @@ __all__ = ["Scale", "SCALES", "PARTS", "TASKS", "scale", "from_record"]
 TASKS = ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320")
 
 #: the study's parts, in the order they run (``--only`` takes these names and task names)
-PARTS = ("benchmark", "efficiency", "exploration", "ablation", "landscape", "readings", "designs")
+PARTS = ("benchmark", "efficiency", "exploration", "ablation", "landscape", "readings", "designs", "stability")
 
 #: GC-PFO readings the study compares (``readings`` part): (cov_from, loss_scaling, grad_norm)
 READINGS = tuple(
@@ -66,6 +66,11 @@ class Scale:
         (:func:`codescape.tasks.refined`), on the tasks that have a refinement;
         empty: no check.
       slice_grid: points per side of the landscape slices.
+      stability_k, stability_eps: the ``stability`` part (codescape, not the paper's): every
+        best design the report shows (the benchmark's selected settings, the ablation, the
+        readings, the bounds) and ``stability_k`` copies moved by ``stability_eps`` (box units)
+        along seeded random directions, each evaluated alone in float64
+        (:func:`codescape.tasks.stability`): the loss with its spread.
       algorithms: algorithms added to the study beside the paper's and codescape's
         (``codescape reproduce --algorithm NAME``; names or ``module.path:ClassName``),
         each run through every part that takes a benchmark algorithm at its selected setting.
@@ -98,6 +103,8 @@ class Scale:
     slice_grid: int = 25
     timestep_factors: tuple = (2, 4)
     algorithms: tuple = ()
+    stability_k: int = 16
+    stability_eps: float = 1e-12
 
     def record(self) -> dict:
         return dataclasses.asdict(self)

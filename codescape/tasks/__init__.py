@@ -5,6 +5,7 @@ from .base import (Task, TaskInfo, config_class, config_keys, confirm, custom, f
 from .locomotion import LocomotionConfig, LocomotionRollout, LocomotionTask, lattice_robot, locomotion_design_space
 from .manipulation import ManipulationConfig, ManipulationRollout, ManipulationTask
 from .space import DesignSpace
+from .stability import Stability, stability
 
 __all__ = [
     "DesignSpace",
@@ -12,6 +13,8 @@ __all__ = [
     "TaskInfo",
     "custom",
     "confirm",
+    "stability",
+    "Stability",
     "make",
     "from_record",
     "names",

@@ -42,6 +42,7 @@ def render(s: dict, figs: dict | None = None, root: Path | None = None) -> Doc:
         ls.landscape(doc, s, sc, figs)
     ls.readings(doc, s, sc, figs)
     pt.designs(doc, s, sc, figs)
+    pt.reproducibility(doc, s, sc, figs)
     ov.compute(doc, s)
     ov.failed(doc, s)
     ov.provenance(doc, s)

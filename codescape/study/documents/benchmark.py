@@ -10,21 +10,32 @@ from ..scales import Scale
 from ..tuning import VARIANTS
 from .doc import Doc, pct
 
-__all__ = ["headline", "ranking", "benchmark", "comparison", "timestep", "origin"]
+__all__ = ["headline", "ranking", "benchmark", "comparison", "timestep", "origin", "marked"]
 
 _HEAD = "Headline: GC-PFO's margin over the next best baseline (literal reading)"
 
 
 def _margin_rows(s: dict) -> list[list]:
     rows = []
+    stable = s.get("stability", {}).get("stable_margin", {})
     for t, b in s["benchmark"].items():
         if "margin" not in b:
             continue
         m, imps = b["margin"], b["improvement"]
+        st = stable.get(t)
         rows.append([t, pct(imps["gc-pfo"]), f"{label(m['next'])} {pct(imps[m['next']])}", pct(m["margin"]),
+                     f"{pct(st['margin'])} (next best {label(st['next'])})" if st else "—",
                      f"{m['paper']:.0f}%" + (f" ({label(m['paper_next'])})" if m["paper_next"] else ""),
                      f"{m['minus_paper_points']:+.1f} points"])
     return rows
+
+
+def marked(count: dict | None) -> str:
+    """``k of n`` designs whose spread is wider than the tolerance (the stability part's count)."""
+    if not count or not count["measured"]:
+        return "—"
+    return f"{count['unstable']} of {count['measured']}" + (f" ({count['of'] - count['measured']} not measured)"
+                                                             if count["measured"] < count["of"] else "")
 
 
 def headline(doc: Doc, s: dict, sc: Scale):
@@ -32,8 +43,8 @@ def headline(doc: Doc, s: dict, sc: Scale):
     if not s.get("benchmark"):
         return
     doc.h(2, _HEAD)
-    doc.table(["task", "GC-PFO improvement", "next best (improvement)", "margin (ours)", "margin (paper)",
-               "ours - paper"], _margin_rows(s))
+    doc.table(["task", "GC-PFO improvement", "next best (improvement)", "margin (ours)",
+               "margin on the moved copies' medians", "margin (paper)", "ours - paper"], _margin_rows(s))
     if "margin_mean" not in s:
         return
     with_margin = [t for t, b in s["benchmark"].items() if "margin" in b]
@@ -49,6 +60,14 @@ def headline(doc: Doc, s: dict, sc: Scale):
           "edge of their grid after its extension"
           + ("; every loss is the paper's model at its time step, and the time-step check below says how much "
              "of it the step gives." if sc.timestep_factors else "."))
+    st = s.get("stability")
+    if st:
+        doc.p(f"Reproducibility: every reported loss is one float64 evaluation of one design. The stability part "
+              f"moves each design by {st['eps']:g} (box units, the size of rounding) along {st['k']} seeded random "
+              f"directions and evaluates the copies alone in float64: {st['unstable']} of the {st['measured']} reported "
+              f"designs spread wider than {st['tolerance']:g} or have a diverged copy (another machine may give those "
+              "another loss). The column 'margin on the moved copies' medians' is the headline again with every "
+              "design's loss replaced by its copies' median; the reproducibility section lists the marked designs.")
     ranking(doc, s)
 
 
@@ -81,6 +100,7 @@ def ranking(doc: Doc, s: dict):
 
 def _full_table(s: dict) -> list[list]:
     rows = []
+    counts = s.get("stability", {}).get("selected", {})
     for t, b in s["benchmark"].items():
         for algo, r in b["rows"].items():
             best = b["selection"][algo]
@@ -88,7 +108,7 @@ def _full_table(s: dict) -> list[list]:
             name = label(algo) + ("" if origin(algo, s) == "the paper's" else f" ({origin(algo, s)})")
             rows.append([t, name, json.dumps(best["hparams"]) + (" (edge of the grid)" if r["edge"] else ""),
                          best["population"], f"{best['mean']:.4g} ± {best['std']:.2g}", r["found_mean"],
-                         pct(b["improvement"][algo]), frozen])
+                         pct(b["improvement"][algo]), frozen, marked(counts.get(t, {}).get(algo))])
     return rows
 
 
@@ -159,7 +179,8 @@ def benchmark(doc: Doc, s: dict, sc: Scale, figs: dict):
     _variants(doc, s)
     _held_out(doc, s)
     doc.table(["task", "algorithm", "best hyperparameters", "population", "confirmed best (mean ± std)",
-               "as found (mean)", "improvement", "frozen region-iterations (all seeds)"], _full_table(s))
+               "as found (mean)", "improvement", "frozen region-iterations (all seeds)",
+               "designs with a spread > tolerance"], _full_table(s))
     ext = s["grid_extensions"]
     doc.p(f"Grid extensions: a tuned baseline whose selected value was the smallest or largest of its grid was run "
           f"at the next value beyond it (the grid's spacing, every seed), until the selected value was inside or "
@@ -177,10 +198,13 @@ def benchmark(doc: Doc, s: dict, sc: Scale, figs: dict):
 
 def _timestep_tables(s: dict, factors: list) -> tuple[list, list]:
     rows, lines = [], []
+    by_median = s.get("stability", {}).get("timestep_rank", {})
     for t, by in s["timestep"].items():
         for algo, v in by.items():
             cols = [f"{v['mean'][f]:.4g} ± {v['std'][f]:.2g}" for f in factors]
-            rows.append([t, label(algo), *cols, f"{v['moved']:.3g}", f"{v['rank']} of {v['of']}"])
+            r = by_median.get(t, {}).get(algo)
+            rows.append([t, label(algo), *cols, f"{v['moved']:.3g}", f"{v['rank']} of {v['of']}",
+                         f"{r} of {len(by_median[t])}" if r else "—"])
         at = s["timestep_best"][t]
         lines.append(f"{t}: best at dt {label(at['1'])}, at dt / {factors[-1]} {label(at[factors[-1]])}"
                      + (f"; GC-PFO ranks {by['gc-pfo']['rank']} of {len(by)} there" if "gc-pfo" in by else ""))
@@ -198,11 +222,13 @@ def timestep(doc: Doc, s: dict):
           "damping per step raised to 1/f, so the same damping per second (codescape.tasks.refined). The benchmark "
           "is the paper's model at its time step (f = 1); a loss that moves when the step shrinks owes that part to "
           "the time discretisation, not to the robot. Where a gait is chaotic the refined losses need not settle "
-          "either, so the columns are each one sample. The last column ranks the algorithms by the mean at the "
-          "smallest step.")
+          "either, so the columns are each one sample. The last columns rank the algorithms by the mean at the "
+          "smallest step, and at dt by the mean of the stability part's medians (each design's loss over copies moved "
+          "by rounding-sized steps), where it ran.")
     rows, lines = _timestep_tables(s, factors)
     doc.table(["task", "algorithm", *(f"dt / {f}" if f != "1" else "dt (the benchmark)" for f in factors),
-               f"largest |change| to dt / {factors[-1]}", f"rank at dt / {factors[-1]}"], rows)
+               f"largest |change| to dt / {factors[-1]}", f"rank at dt / {factors[-1]}",
+               "rank at dt by the moved copies' medians"], rows)
     doc.p("By mean loss: " + "; ".join(lines) + ".")
     differs = s["timestep_recorded_differs"]
     if differs:

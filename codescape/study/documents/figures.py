@@ -218,6 +218,6 @@ def draw(s: dict, res: Results, figs: Path) -> dict:
     for fn in (benchmark, efficiency, exploration, ablation, landscape, diagnostics):
         out.update(fn(s, res, figs))
     for d in s.get("designs", []):
-        out[f"design_png_{d['task']}"] = res.root / d["png"]
-        out[f"design_gif_{d['task']}"] = res.root / d["gif"]
+        out[f"design_png_{d['cell']}"] = res.root / d["png"]
+        out[f"design_gif_{d['cell']}"] = res.root / d["gif"]
     return out

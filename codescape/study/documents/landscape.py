@@ -8,9 +8,13 @@ import numpy as np
 
 from ..names import label
 from ..paper import PAPER
-from ..scales import Scale
+from ..scales import READINGS, Scale
 from ..summary.landscape import WHY
+from .benchmark import marked
 from .doc import Doc
+
+#: the readings' keys in the stability part's counts (cov_from/loss_scaling/grad_norm), in READINGS order
+READING_KEYS = ["/".join(r) for r in READINGS]
 
 __all__ = ["landscape", "readings"]
 
@@ -97,24 +101,32 @@ def readings(doc: Doc, s: dict, sc: Scale, figs: dict):
         return
     doc.h(2, "The choices the paper leaves open")
     seeds = s["readings_seeds"]
+    counts = s.get("stability", {}).get("readings", {})
     for t, by in s["readings"].items():
         rows = []
-        for reading, v in by.items():
+        for (reading, v), key in zip(by.items(), READING_KEYS):
             gc, pfo = v["gc-pfo"], v["pfo"]
             diff = (np.mean(gc) - np.mean(pfo)) if gc and pfo else None
+            c = counts.get(t, {})
+            pfo_key = f"resampled/{key.split('/')[1]}/raw"
             rows.append([reading, _mean(gc), _mean(v["gc-pfo-no-p2"]), _mean(v["gc-pfo-no-p3"]), _mean(pfo),
-                         f"{diff:+.4g}" if diff is not None else "—"])
+                         f"{diff:+.4g}" if diff is not None else "—",
+                         ", ".join(marked(c.get(pk, {}).get(a)) for a, pk in (("gc-pfo", key), ("gc-pfo-no-p2", key),
+                                                                              ("gc-pfo-no-p3", key), ("pfo", pfo_key)))])
         iters = s["readings_iterations"][t]
         doc.p(f"{t}: mean confirmed best loss over {len(seeds)} seeds {seeds} (B = {sc.budget[t]}, {iters} "
               "iterations); PFO under the same loss scaling (it has no C). The first row is the literal reading (the "
               "benchmark's)." + (" w/o P3 restricts steps only from iteration 20 on (the paper's rule), so here it "
                                  "equals GC-PFO." if iters <= 20 else ""))
-        doc.table(["reading", "GC-PFO", "w/o P2", "w/o P3", "PFO", "GC-PFO - PFO (negative: GC-PFO better)"], rows)
+        doc.table(["reading", "GC-PFO", "w/o P2", "w/o P3", "PFO", "GC-PFO - PFO (negative: GC-PFO better)",
+                   "designs with a spread > tolerance (GC-PFO, w/o P2, w/o P3, PFO)"], rows)
         doc.p("CMA-ES and GA at their selected hyperparameters, told the clipped samples ('clip') or their own "
               "unclipped samples, evaluated clipped ('evaluate-clipped').")
-        doc.table(["algorithm", "bounds", "hyperparameters", "confirmed best (mean ± std)"],
-                  [[label(b["algo"]), b["bounds"], json.dumps(b["hparams"]), f"{b['mean']:.4g} ± {b['std']:.2g}"]
-                   for b in s["bounds"].get(t, [])])
+        bc = counts.get(t, {}).get("bounds", {})
+        doc.table(["algorithm", "bounds", "hyperparameters", "confirmed best (mean ± std)",
+                   "designs with a spread > tolerance"],
+                  [[label(b["algo"]), b["bounds"], json.dumps(b["hparams"]), f"{b['mean']:.4g} ± {b['std']:.2g}",
+                    marked(bc.get(f"{b['algo']}/{b['bounds']}"))] for b in s["bounds"].get(t, [])])
     doc.figure(figs.get("gcpfo_diagnostics"), "GC-PFO's inner workings over iterations (literal reading, benchmark "
                                               "runs, every seed).")
     _why(doc, s)

@@ -7,9 +7,10 @@ import json
 
 from ..names import label
 from ..scales import Scale
+from .benchmark import marked
 from .doc import Doc, pct
 
-__all__ = ["efficiency", "exploration", "ablation", "designs"]
+__all__ = ["efficiency", "exploration", "ablation", "designs", "reproducibility"]
 
 
 def _efficiency_row(t: str, algo: str, f: dict, paper_task: str) -> list:
@@ -72,10 +73,12 @@ def ablation(doc: Doc, s: dict, sc: Scale, figs: dict):
     if not ab:
         return
     doc.h(2, f"Ablation (paper: Ablation), {ab['task']}")
+    counts = s.get("stability", {}).get("ablation", {})
     rows = [[g["label"], f"{g['mean']:.4g} ± {g['std']:.2g}", pct(g["improvement"]),
-             pct(g["gap"]) if g["gap"] is not None else "—", f"{g['paper']}%" if g["paper"] else "—"]
-            for g in ab["rows"].values()]
-    doc.table(["variant", "confirmed best (mean ± std)", "improvement", "gap to GC-PFO (ours)", "gap (paper)"], rows)
+             pct(g["gap"]) if g["gap"] is not None else "—", f"{g['paper']}%" if g["paper"] else "—",
+             marked(counts.get(k))] for k, g in ab["rows"].items()]
+    doc.table(["variant", "confirmed best (mean ± std)", "improvement", "gap to GC-PFO (ours)", "gap (paper)",
+               "designs with a spread > tolerance"], rows)
     _variant_ablation(doc, ab, sc)
     n, p = ab["dim"], ab["particles"]
     if n > p:
@@ -88,13 +91,50 @@ def ablation(doc: Doc, s: dict, sc: Scale, figs: dict):
     doc.figure(figs.get("ablation"), "Ablation: confirmed best loss vs evaluations (mean, band min-max).")
 
 
+def _which(d: dict, holds: float) -> str:
+    if d["best"] and d["holds"]:
+        return f"the best confirmed design of the benchmark, whose loss also holds (within {holds:.0%} at the smallest time step)"
+    if d["best"]:
+        return "the best confirmed design of the benchmark at the paper's time step (its loss does not hold)"
+    return (f"the best design whose loss holds: within {holds:.0%} of itself at the smallest time step and with a spread "
+            "within the tolerance under moves the size of rounding")
+
+
 def designs(doc: Doc, s: dict, sc: Scale, figs: dict):
     if "designs" not in s:
         return
     doc.h(2, "Best co-designs (paper: Results)")
+    doc.p("Per task, the best confirmed design at the paper's time step and, where it is another one, the best design "
+          "whose loss holds; each with its loss at the refined time steps and its spread under moves the size of "
+          "rounding (stability part: median, low - high of the moved copies).")
     for d in s["designs"]:
         refined = "".join(f", at dt / {f}: {v:.4g}" for f, v in d["refined"].items())
-        doc.figure(figs.get(f"design_png_{d['task']}"),
-                   f"{d['task']}: the best confirmed design of the benchmark ({d['algo']}, {d['seed']}), loss "
-                   f"{d['loss']:.4g}" + (f" (time-step check{refined})" if refined else ""))
-        doc.figure(figs.get(f"design_gif_{d['task']}"), f"{d['task']}: the same design moving")
+        sp = d.get("spread")
+        spread = (f"; moved copies: median {sp['median']:.4g}, {sp['low']:.4g} to {sp['high']:.4g}"
+                  + (", a copy diverged" if sp["diverged"] else "")) if sp else ""
+        doc.figure(figs.get(f"design_png_{d['cell']}"),
+                   f"{d['task']}: {_which(d, s['holds_within'])} ({d['algo']}, {d['seed']}), loss "
+                   f"{d['loss']:.4g}" + (f" (time-step check{refined}{spread})" if refined or spread else ""))
+        doc.figure(figs.get(f"design_gif_{d['cell']}"), f"{d['task']}: the same design moving")
+
+
+def reproducibility(doc: Doc, s: dict, sc: Scale, figs: dict):
+    """The stability part: the marked designs, widest spread first."""
+    st = s.get("stability")
+    if not st:
+        return
+    doc.h(2, "Reproducibility: every reported loss under moves the size of rounding (codescape; not in the paper)")
+    doc.p(f"Each reported best design (the benchmark's selected settings, the ablation, the readings, the bounds) and "
+          f"{st['k']} copies moved by {st['eps']:g} along seeded random unit directions (box units: about 5,000 float64 "
+          "ulps of a coordinate, the round-off that differs between two compiled programs of the model; "
+          "codescape.tasks.stability), each evaluated alone in float64. A smooth design's copies agree with it to "
+          f"1e-9; a design is marked when its copies spread wider than {st['tolerance']:g} or one of them diverged: "
+          f"{st['unstable']} of {st['measured']} here. Its recorded loss is one sample of a loss that another machine "
+          "can give differently; the median stands beside it.")
+    rows = sorted(((src, d) for src, d in st["designs"].items() if d["unstable"]),
+                  key=lambda kv: (-(kv[1]["high"] - kv[1]["low"]), kv[0]))
+    if not rows:
+        return
+    doc.table(["design (its run)", "confirmed loss", "median of the copies", "lowest", "highest", "a copy diverged"],
+              [[src.removeprefix("cells/").removesuffix("/best.npz"), f"{d['loss']:.6g}", f"{d['median']:.6g}",
+                f"{d['low']:.6g}", f"{d['high']:.6g}", "yes" if d["diverged"] else "no"] for src, d in rows])

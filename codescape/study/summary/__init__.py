@@ -4,7 +4,8 @@
 (:mod:`.context`) and asks each section for its numbers: the benchmark and its selection,
 margins, grid edges and extensions (:mod:`.benchmark`), the time-step check (:mod:`.timestep`),
 sample efficiency, exploration, the ablation and the best designs (:mod:`.parts`), the landscape
-and the open choices (:mod:`.landscape`), and what the study cost and ran on (:mod:`.provenance`).
+and the open choices (:mod:`.landscape`), the spread of every reported loss (:mod:`.stability`),
+and what the study cost and ran on (:mod:`.provenance`).
 The result is a plain dict, as JSON stores it: ``summary.json`` is its serialisation, and the
 documents (:mod:`codescape.study.documents`) are rendered from it. The definitions of the
 numbers are in :mod:`codescape.study.definitions`.
@@ -18,6 +19,7 @@ from . import benchmark as bm
 from . import landscape as ls
 from . import parts as pt
 from . import provenance as pv
+from . import stability as sb
 from . import timestep as ts
 from .context import Context, References, committed, context
 
@@ -59,4 +61,6 @@ def summarise(results: Results, references: References | None = None) -> dict:
         out.update(ls.why_literal_loses(ctx))
     if "designs" in parts:
         out.update(pt.designs(ctx))
+    if "stability" in parts:
+        out.update(sb.stability(ctx, out))
     return normalise(out)

@@ -47,6 +47,8 @@ class Context:
     selection: pl.Selection | None = None
     init: dict = field(default_factory=dict)         # task -> the init cell's result
     plan: dict = field(default_factory=dict)         # part -> planned cells
+    best: dict = field(default_factory=dict)         # task -> best.npz of its best design
+    holding: dict = field(default_factory=dict)      # task -> best.npz of its best design whose loss holds
 
     def of(self, cells) -> list[CellResult]:
         return self.results.of(cells)
@@ -73,6 +75,8 @@ def context(results: Results, references: References) -> Context:
     ctx.sel = ctx.selection.best
     ctx.init = {c.task: results.row(c.id).result for c in pl.init_cells(sc, tasks) if c.id in results}
     ctx.plan = pl.planned(sc, ctx.parts, tasks, results)
+    ctx.best = pl.best_designs(sc, tasks, results)
+    ctx.holding = pl.holding_designs(sc, ctx.parts, tasks, ctx.selection, results)
     return ctx
 
 

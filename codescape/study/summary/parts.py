@@ -98,16 +98,23 @@ def ablation(ctx: Context) -> dict:
 
 
 def designs(ctx: Context) -> dict:
-    """Each task's best confirmed design as rendered, with its loss at the refined time steps."""
+    """Each task's best confirmed design and its best design whose loss holds (at the smallest
+    time step, and under moves the size of rounding), as rendered, with its losses at the
+    refined time steps and its spread."""
     checked = {ctx.results.row(c.id).result["source"]: ctx.results.row(c.id).result["losses"]
                for c in pl.timestep_cells(ctx.sc, ctx.tasks, ctx.selection) if c.id in ctx.results}
+    spread = {ctx.results.row(c.id).result["source"]: ctx.results.row(c.id).result
+              for c in pl.stability_cells(ctx.sc, ctx.parts, ctx.tasks, ctx.selection) if c.id in ctx.results}
     out = []
-    for c in pl.stage3(ctx.sc, ctx.parts, ctx.tasks, pl.best_designs(ctx.sc, ctx.tasks, ctx.results)):
+    for c in pl.stage3(ctx.sc, ctx.parts, ctx.tasks, ctx.best, ctx.holding):
         if c.id not in ctx.results:
             continue
         row = ctx.results.row(c.id)
         r, src = row.result, row.result["source"].split("/")
+        st = spread.get(r["source"])
         out.append({"task": c.task, "cell": c.id, "png": f"cells/{c.id}/{r['png']}", "gif": f"cells/{c.id}/{r['gif']}",
                     "loss": r["loss"], "source": r["source"], "algo": src[2], "seed": src[-2],
-                    "refined": {f: v for f, v in checked.get(r["source"], {}).items() if f != "1"}})
-    return {"designs": out}
+                    "refined": {f: v for f, v in checked.get(r["source"], {}).items() if f != "1"},
+                    "best": ctx.best.get(c.task) == r["source"], "holds": ctx.holding.get(c.task) == r["source"],
+                    "spread": {k: st[k] for k in ("median", "low", "high", "diverged")} if st else None})
+    return {"designs": out, "holds_within": pl.HOLDS}
