@@ -15,10 +15,11 @@ __all__ = ["SUMMARY_COLUMNS", "REGION_COLUMNS", "failed", "summarise"]
 
 #: history columns: how each per-region number is summarised over the regions
 SUMMARY = {"survivors": np.mean, "ed": np.median, "lam_max": np.max, "step_rms": np.mean, "on_bounds": np.mean,
-           "frozen": np.sum, "nonfinite": np.sum, "reseeded": np.sum}
-SUMMARY_COLUMNS = ["survivors", "ed", "lam_max", "step_rms", "on_bounds", "diverged", "frozen", "nonfinite", "reseeded"]
+           "frozen": np.sum, "nonfinite": np.sum, "reseeded": np.sum, "trust": np.mean}
+SUMMARY_COLUMNS = ["survivors", "ed", "lam_max", "step_rms", "on_bounds", "diverged", "frozen", "nonfinite", "reseeded",
+                   "trust"]
 REGION_COLUMNS = ["iteration", "region", "survivors", "ed", "lam_max", "step_rms", "on_bounds", "diverged", "frozen",
-                  "nonfinite", "reseeded"]
+                  "nonfinite", "reseeded", "trust"]
 
 
 def failed(losses, worst_loss) -> np.ndarray:

@@ -45,31 +45,11 @@ so every combination shares one compiled ``ask``/``tell``):
   a region PFO's isotropic step instead. Either way the diagnostics count it
   as frozen.
 
-Options beyond the paper (codescape's own). Each compiles into the program
-only when set (on/off is a static choice, the value is read from the state),
-so that with every default the program is the literal algorithm's, bit for bit:
-
-* ``step``: ``"literal"`` (default: ``beta = V Lambda~``, step covariance
-  ``sigma^2 V Lambda~^2 V^T``) or ``"sqrt"`` (``beta = V Lambda~^(1/2)``, step
-  covariance ``sigma^2 C / mean(lambda)``: on average as long as PFO's step).
-* ``grad_norm="clip"``: each gradient's norm capped at the median norm of the
-  region's non-zero gradients before C is formed (the landscape's "clipped"
-  reading): a heavy tail keeps its direction but not its weight.
-* ``shrinkage`` ``a`` in [0, 1] (default 0): the step is
-  ``sqrt(1 - a) beta eta + sqrt(a) eta'``, covariance ``(1 - a) beta beta^T + a I``
-  (with ``step="sqrt"``: ``(1 - a) C / mean(lambda) + a I``).
-* ``grad_step`` ``g`` (default 0): each particle also moves along its own
-  negative unit gradient by ``g x agreement x sigma sqrt(n)`` (``sigma sqrt(n)``:
-  the expected length of PFO's step), ``agreement`` in [0, 1] the length of the
-  mean of the region's unit gradients: near 1 where they agree, near
-  ``1 / sqrt(P)`` where they point anywhere (a chaotic region). A particle
-  without a finite gradient gets no drift.
-* ``trust`` (default None: off): a particle's move is at most this long, in
-  box units (longer moves are scaled down, their direction kept).
-* ``dead``: ``"keep"`` (default) or ``"reseed"``: a dead region (GC-PFO: every
-  gradient missing or zero; PFO: no finite loss) restarts from the ``P`` best
-  particles of the whole population with PFO's isotropic step; diagnostic
-  ``reseeded`` (only then recorded).
+Options beyond the paper (codescape's own; each documented in :mod:`codescape.optim.guidance`):
+``step``, ``grad_norm="clip"``, ``shrinkage``, ``grad_step``, ``trust``, ``dead``, and round two's
+``chaos_trust``, ``selection_cov`` and ``momentum``. Each compiles into the program only when set
+(on/off is a static choice, the value is read from the state), so that with every default the
+program is the literal algorithm's, bit for bit.
 
 Diagnostics (recorded per region at every ``tell``, no behaviour change):
 distinct survivors of the resampling, ED of ``C`` (from its eigenvalues, as
@@ -92,6 +72,7 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
+from . import guidance
 from .base import Algorithm, register
 from .covariance import bias, clip_factor, gradient_eigenpairs, pow2_scale
 
@@ -117,8 +98,11 @@ DEAD = ("keep", "reseed")
 SWITCHES = (("cov_from", "resampled", "cov_resampled"), ("loss_scaling", "standardize", "loss_standardize"),
             ("grad_norm", "unit", "grad_unit"), ("zero_grad", "isotropic", "zero_isotropic"))
 
+#: round two's options beyond the paper (``optim/guidance.py``): on when above 0, compiled in only then
+OPTIONS = ("chaos_trust", "selection_cov", "momentum")
+
 #: per-region diagnostics recorded at every ``tell`` (:meth:`GCPFO.diagnostics`)
-DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen", "nonfinite", "reseeded")
+DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen", "nonfinite", "reseeded", "trust")
 
 
 @jax.tree_util.register_dataclass
@@ -134,6 +118,9 @@ class PFOState:
       key: PRNG key for resampling and moves, split at every ``tell``.
       diag: per-region diagnostics of the last ``tell``, each ``(R,)``
         (``DIAGNOSTICS``; see :meth:`GCPFO.diagnostics`).
+      extra: what the options beyond the paper carry between iterations (empty for the literal
+        algorithm): ``cov`` ``(R, n)`` (``selection_cov``), ``m``, ``v`` ``(R, P, n)`` and
+        ``count`` ``(R, P)`` (``momentum``).
     """
 
     x: jax.Array
@@ -142,6 +129,7 @@ class PFOState:
     morph: jax.Array
     key: jax.Array
     diag: dict
+    extra: dict
 
 
 def temperature(i, iters, kappa):
@@ -189,7 +177,8 @@ class GCPFO(Algorithm):
 
     name: ClassVar[str] = "gc-pfo"
     uses_grad: ClassVar[bool] = True
-    numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread", "shrinkage", "grad_step", "trust")
+    numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread", "shrinkage", "grad_step", "trust",
+                                          "chaos_trust", "selection_cov", "momentum")
 
     @classmethod
     def study_grid(cls, scale, task: str) -> list[tuple[dict, int | None]]:
@@ -211,6 +200,9 @@ class GCPFO(Algorithm):
     grad_step: float = 0.0
     trust: float | None = None
     dead: str = "keep"
+    chaos_trust: float = 0.0
+    selection_cov: float = 0.0
+    momentum: float = 0.0
 
     @property
     def init_spread_value(self) -> float:
@@ -229,18 +221,10 @@ class GCPFO(Algorithm):
             raise ValueError(
                 f"population ({self.population}) must be a multiple of particles per region ({self.particles})"
             )
-        if self.cov_from not in COV_FROM:
-            raise ValueError(f"cov_from must be one of {COV_FROM}, got {self.cov_from!r}")
-        if self.loss_scaling not in LOSS_SCALING:
-            raise ValueError(f"loss_scaling must be one of {LOSS_SCALING}, got {self.loss_scaling!r}")
-        if self.zero_grad not in ZERO_GRAD:
-            raise ValueError(f"zero_grad must be one of {ZERO_GRAD}, got {self.zero_grad!r}")
-        if self.grad_norm not in GRAD_NORM:
-            raise ValueError(f"grad_norm must be one of {GRAD_NORM}, got {self.grad_norm!r}")
-        if self.step not in STEP:
-            raise ValueError(f"step must be one of {STEP}, got {self.step!r}")
-        if self.dead not in DEAD:
-            raise ValueError(f"dead must be one of {DEAD}, got {self.dead!r}")
+        for k, valid in (("cov_from", COV_FROM), ("loss_scaling", LOSS_SCALING), ("zero_grad", ZERO_GRAD),
+                         ("grad_norm", GRAD_NORM), ("step", STEP), ("dead", DEAD)):
+            if getattr(self, k) not in valid:
+                raise ValueError(f"{k} must be one of {valid}, got {getattr(self, k)!r}")
         if not 0 <= self.shrinkage <= 1:
             raise ValueError(f"shrinkage must lie in [0, 1] (the isotropic share of the step), got {self.shrinkage}")
         if not self.grad_step >= 0:
@@ -249,6 +233,11 @@ class GCPFO(Algorithm):
             raise ValueError(f"{self.name} uses no gradients: grad_step must be 0, got {self.grad_step}")
         if self.trust is not None and not self.trust > 0:
             raise ValueError(f"trust must be > 0 (box units) or None (off), got {self.trust}")
+        if not (self.chaos_trust >= 0 and self.momentum >= 0 and 0 <= self.selection_cov <= 1):
+            raise ValueError("chaos_trust and momentum must be >= 0 and selection_cov in [0, 1] (0: off); got "
+                             f"{self.chaos_trust}, {self.momentum}, {self.selection_cov}")
+        if not self.uses_grad and (self.chaos_trust or self.momentum):
+            raise ValueError(f"{self.name} uses no gradients: chaos_trust and momentum must be 0")
 
     @property
     def regions(self) -> int:
@@ -260,7 +249,7 @@ class GCPFO(Algorithm):
             "kappa": jnp.asarray(self.kappa, dtype),
             "eps": jnp.asarray(self.eps, dtype),
             "init_spread": jnp.asarray(self.init_spread_value, dtype),
-            **{k: jnp.asarray(getattr(self, k), dtype) for k in ("shrinkage", "grad_step") if getattr(self, k)},
+            **{k: jnp.asarray(getattr(self, k), dtype) for k in ("shrinkage", "grad_step", *OPTIONS) if getattr(self, k)},
             **({"trust": jnp.asarray(self.trust, dtype)} if self.trust is not None else {}),
             # the planned iterations of the schedules (Algorithm 1's tau_i, the no-P2 k_i): in the
             # state, not the compiled program, so that every budget and restart shares one program
@@ -275,7 +264,8 @@ class GCPFO(Algorithm):
         # the options beyond the paper: whether each is on is part of the program, its value is not
         return dataclasses.replace(s, grad_norm="clip" if self.grad_norm == "clip" else s.grad_norm,
                                    shrinkage=float(self.shrinkage > 0), grad_step=float(self.grad_step > 0),
-                                   trust=None if self.trust is None else 1.0)
+                                   trust=None if self.trust is None else 1.0,
+                                   **{k: float(getattr(self, k) > 0) for k in OPTIONS})
 
     def init(self, key, dim: int, morphology=None) -> PFOState:
         key, k_mean, k_x = jax.random.split(key, 3)
@@ -285,13 +275,18 @@ class GCPFO(Algorithm):
         x = means + hp["init_spread"] * jax.random.normal(k_x, (R, P, dim))
         morph = jnp.zeros(dim, bool) if morphology is None else jnp.asarray(morphology, bool)
         diag = {k: jnp.zeros((R,), jnp.float32) for k in self.diagnostic_names}
-        return PFOState(x=self.keep(x), iteration=jnp.asarray(0, jnp.int32), hp=hp, morph=morph, key=key, diag=diag)
+        extra = {"cov": jnp.ones((R, dim), x.dtype)} if self.selection_cov else {}
+        if self.momentum:
+            extra.update(m=jnp.zeros_like(x), v=jnp.zeros_like(x), count=jnp.zeros((R, P), jnp.int32))
+        return PFOState(x=self.keep(x), iteration=jnp.asarray(0, jnp.int32), hp=hp, morph=morph, key=key, diag=diag,
+                        extra=extra)
 
     @property
     def diagnostic_names(self) -> tuple[str, ...]:
         """``DIAGNOSTICS``; without gradients (PFO) there is no ``C``, so no ``ed`` or ``lam_max``."""
         drop = {"reseeded"} if self.dead == "keep" else set()
         drop |= set() if self.uses_grad else {"ed", "lam_max"}
+        drop |= set() if self.chaos_trust else {"trust"}
         return tuple(k for k in DIAGNOSTICS if k not in drop)
 
     def diagnostics(self, state: PFOState) -> dict:
@@ -325,22 +320,30 @@ class GCPFO(Algorithm):
         idx = jax.vmap(lambda k, p: jax.random.choice(k, P, (P,), p=p))(jax.random.split(k_res, R), probs)
         x_res = jnp.take_along_axis(X, idx[..., None], axis=1)  # (R, P, n)
 
-        eps = hp["eps"]
+        eps, extra, w = hp["eps"], dict(state.extra), None
+        if self.selection_cov:  # the regions' diagonal covariances learned from this selection
+            extra["cov"] = guidance.selection_covariance(state.extra["cov"], X, x_res, hp["sigma"], hp["selection_cov"])
         if self.uses_grad:
             G = grads.reshape(R, P, n)
             # a gradient with any non-finite entry, or of a non-finite loss, is missing: it adds nothing to C
             G = jnp.where((jnp.isfinite(L) & jnp.all(jnp.isfinite(G), axis=2))[..., None], G, 0.0)
+            if self.momentum:
+                G_own = jnp.take_along_axis(G, idx[..., None], axis=1)  # each survivor's own gradient, unscaled
+                extra["m"], extra["v"], extra["count"], adam = guidance.adam_moments(
+                    state.extra["m"], state.extra["v"], state.extra["count"], G_own, idx)
             # each region divided by the power of two at its largest entry before the norm and the SVD,
             # so that neither overflows; exact (the same numbers) wherever nothing overflowed, with eps
             # scaled alike under the raw reading
             scale = pow2_scale(jnp.max(jnp.abs(G), axis=(1, 2)))  # (R,)
             G = G / scale[:, None, None]
+            if self.chaos_trust:
+                w = guidance.trust_weight(G, hp)  # (R,)
             norm = jnp.linalg.norm(G, axis=2, keepdims=True)
             G = jnp.where(hp["grad_unit"], G / jnp.where(norm > 0, norm, 1.0), G)
             if self.grad_norm == "clip":
                 G = G * clip_factor(norm)
             if self.grad_step:
-                drift = self.drift(G, idx, hp, n)
+                drift = guidance.drift(G, idx, hp, n)
             eps = jnp.where(hp["grad_unit"], eps, eps / scale / scale)  # (R,)
             G = jnp.where(hp["cov_resampled"], jnp.take_along_axis(G, idx[..., None], axis=1), G)
             # Algorithm 1, Identify Task-Relevant Dimensions: Eqs. (3), (4), (5) per region
@@ -349,18 +352,20 @@ class GCPFO(Algorithm):
             eta = jax.random.normal(k_eta, (R, P, B.shape[-1]), X.dtype)
             step = jnp.einsum("rnk,rpk->rpn", B, eta)
             frozen = jnp.all(G == 0, axis=(1, 2))  # (R,)
-            iso = jax.random.normal(jax.random.fold_in(k_eta, 1), (R, P, n), X.dtype)
+            iso = self.isotropic(jax.random.fold_in(k_eta, 1), (R, P, n), X.dtype, extra)
             step = jnp.where(hp["zero_isotropic"] & frozen[:, None, None], iso, step)
             if self.shrinkage:
                 a = hp["shrinkage"]
                 step = jnp.sqrt(1 - a) * step + jnp.sqrt(a) * iso
+            if w is not None:  # the gradients' share of the step: as far as the region trusts them
+                step = jnp.sqrt(w)[:, None, None] * step + jnp.sqrt(1 - w)[:, None, None] * iso
             dead = frozen
             total = jnp.sum(lam, axis=1)
             p = lam / jnp.where(total > 0, total, 1.0)[:, None]
             ed = jnp.where(total > 0, jnp.exp(-jnp.sum(jnp.where(p > 0, p * jnp.log(jnp.where(p > 0, p, 1.0)), 0.0), axis=1)), 0.0)
             lam_max = lam[:, 0] / (total / n + eps)
         else:
-            step = iso = jax.random.normal(k_eta, (R, P, n), X.dtype)
+            step = iso = self.isotropic(k_eta, (R, P, n), X.dtype, extra)
             frozen = jnp.zeros((R,), bool)
             dead = ~jnp.any(jnp.isfinite(L), axis=1)
             ed = lam_max = None
@@ -371,8 +376,11 @@ class GCPFO(Algorithm):
             best = X.reshape(R * P, n)[jnp.argsort(L.reshape(R * P), stable=True)[:P]]
             x_res = jnp.where(dead[:, None, None], best[None], x_res)
             step = jnp.where(dead[:, None, None], iso, step)
+        trust = 1.0 if w is None else w[:, None, None]
         if self.grad_step:
-            step = step + jnp.where(dead[:, None, None], 0.0, drift) / hp["sigma"]
+            step = step + jnp.where(dead[:, None, None], 0.0, trust * drift) / hp["sigma"]
+        if self.momentum:
+            step = step - jnp.where(dead[:, None, None], 0.0, trust * hp["momentum"] * adam) / hp["sigma"]
         if self.trust is not None:  # a move at most trust long: step * sigma scaled down to it
             size = hp["sigma"] * jnp.linalg.norm(step, axis=2, keepdims=True)
             step = jnp.where(size > hp["trust"], step * (hp["trust"] / jnp.where(size > 0, size, 1.0)), step)
@@ -390,19 +398,15 @@ class GCPFO(Algorithm):
             "frozen": frozen,
             "nonfinite": jnp.sum(bad, axis=1),
             "reseeded": dead if self.dead == "reseed" else None,
+            "trust": w,
         }
         diag = {k: v.astype(jnp.float32) for k, v in diag.items() if k in self.diagnostic_names}
-        return PFOState(x=kept, iteration=i + 1, hp=state.hp, morph=state.morph, key=key, diag=diag)
+        return PFOState(x=kept, iteration=i + 1, hp=state.hp, morph=state.morph, key=key, diag=diag, extra=extra)
 
-
-    def drift(self, G, idx, hp, n):
-        """``grad_step``: the move of each resampled particle along its own negative unit
-        gradient, ``grad_step x agreement x sigma sqrt(n)`` long (module docstring)."""
-        norm = jnp.linalg.norm(G, axis=2, keepdims=True)
-        unit = G / jnp.where(norm > 0, norm, 1.0)  # (R, P, n)
-        agreement = jnp.linalg.norm(jnp.mean(unit, axis=1), axis=1)  # (R,)
-        length = hp["grad_step"] * agreement * hp["sigma"] * jnp.sqrt(jnp.asarray(n, G.dtype))
-        return -length[:, None, None] * jnp.take_along_axis(unit, idx[..., None], axis=1)
+    def isotropic(self, key, shape, dtype, extra):
+        """``N(0, I)`` steps, shaped by the regions' learned diagonal covariance with ``selection_cov``."""
+        eta = jax.random.normal(key, shape, dtype)
+        return eta * jnp.sqrt(extra["cov"])[:, None, :] if self.selection_cov else eta
 
 
 @register
