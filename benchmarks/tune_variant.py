@@ -19,6 +19,22 @@ configuration and its margin over the best of the others it is compared with:
     python benchmarks/tune_variant.py --phase tune --only pfo-std drift-0.3 --seeds 0 1
     python benchmarks/tune_variant.py --phase held-out --budget 25000 --tasks locomotion_84 locomotion_155
     python benchmarks/tune_variant.py --phase tune --table   # print what is there, run nothing
+
+Round two (issue 39: the options of ``codescape/optim/guidance.py``): ``--phase tune2`` runs the
+candidates ``ROUND2`` *and* every reference configuration on the tuning seeds at the budgets the
+variant is reported at (``ROUND2_BUDGET``: 25,000 on the locomotion tasks, the laptop sizes on
+manipulation), into ``docs/results/variant/tune2.jsonl``. The references are every tuned
+baseline (on the locomotion tasks at the paper-locomotion study's selections, which are the best
+at these budgets; on manipulation at the laptop study's), PFO under both loss scalings, literal
+GC-PFO and ``gc-pfo+``. The rule, fixed before the first run: the candidate with the largest mean,
+over the four tasks, of its margin over the best reference run on the same seeds and budget; the
+two best are then run at 50,000 on the locomotion tasks (``--budget 50000 --only A B`` with their
+references), and the frozen preset is the one of the two whose mean margin, with the locomotion
+margins at 50,000, is larger. ``--table`` prints the selection.
+
+    python benchmarks/tune_variant.py --phase tune2 --tasks locomotion_84 locomotion_155
+    python benchmarks/tune_variant.py --phase tune2 --tasks manipulation_216 manipulation_320
+    python benchmarks/tune_variant.py --phase tune2 --table
 """
 
 from __future__ import annotations
@@ -64,6 +80,68 @@ CANDIDATES = {
     **{f"drift-{g}": ("gc-pfo", {**STD, "shrinkage": 1.0, "grad_step": g, "dead": "reseed"}) for g in (3.0, 10.0)},
     "gc-std-drift-1.0": ("gc-pfo", {**STD, "grad_step": 1.0, "dead": "reseed"}),
 }
+
+
+#: round two's candidates (issue 39), over gc-pfo+'s options: gradient trust that follows the chaos,
+#: a covariance learned from selection (alone, with the drift, mixed with C), momentum per particle
+PLUS = {**STD, "shrinkage": 1.0, "grad_step": 3.0, "dead": "reseed"}
+ROUND2 = {
+    "plus-trust": ("gc-pfo", {**PLUS, "chaos_trust": 1.0}),
+    "plus-selcov": ("gc-pfo", {**PLUS, "selection_cov": 0.2}),
+    "plus-selcov-trust": ("gc-pfo", {**PLUS, "selection_cov": 0.2, "chaos_trust": 1.0}),
+    "plus-momentum-trust": ("gc-pfo", {**PLUS, "momentum": 0.02, "chaos_trust": 1.0}),
+    "selcov-mix-trust": ("gc-pfo", {**STD, "step": "sqrt", "shrinkage": 0.8, "selection_cov": 0.2, "chaos_trust": 1.0,
+                                    "dead": "reseed"}),
+    "pfo-selcov": ("pfo", {**STD, "selection_cov": 0.2}),
+    "all": ("gc-pfo", {**PLUS, "selection_cov": 0.2, "chaos_trust": 1.0, "momentum": 0.02}),
+}
+ROUND2_BUDGET = {"locomotion_84": 25_000, "locomotion_155": 25_000, "manipulation_216": LAPTOP.budget["manipulation_216"],
+                 "manipulation_320": LAPTOP.budget["manipulation_320"]}
+#: where each task's reference settings come from in round two
+ROUND2_TUNED = {"locomotion_84": "docs/results/paper-locomotion/summary.json",
+                "locomotion_155": "docs/results/paper-locomotion/summary.json"}
+
+
+def references(task: str, laptop: dict) -> dict:
+    """Round two's references on ``task``: every tuned baseline at the study's selection (the
+    paper-locomotion study's on the locomotion tasks), PFO under both scalings, GC-PFO, gc-pfo+."""
+    tuned = json.loads(Path(ROUND2_TUNED[task]).read_text()) if task in ROUND2_TUNED else laptop
+    out = baselines(tuned, task)
+    out.setdefault("gc-pfo", ("gc-pfo", {}))
+    out.setdefault("gc-pfo+", ("gc-pfo+", {}))
+    return out
+
+
+def selection2(records: list[dict], laptop: dict, seeds=TUNING_SEEDS) -> str | None:
+    """Round two's frozen rule (module docstring): each candidate's mean, over the four tasks, of its
+    margin over the best reference on the same seeds and budget (the locomotion margins at 50,000
+    where both finalists have them)."""
+    refs = {t: set(references(t, laptop)) for t in TASKS}
+    by: dict = {}
+    for r in records:
+        by.setdefault((r["task"], r["budget"], r["name"]), {})[r["seed"]] = r["loss"]
+
+    def imp(t, B, name):
+        got = by.get((t, B, name), {})
+        return float(np.mean(improvement(l_init(laptop, t), [got[s] for s in seeds]))) if set(seeds) <= set(got) else None
+
+    rows = []
+    for name in ROUND2:
+        m = {}
+        for t in TASKS:
+            B = 50_000 if t.startswith("locomotion") and imp(t, 50_000, name) is not None else ROUND2_BUDGET[t]
+            ref = [v for n in refs[t] if (v := imp(t, B, n)) is not None]
+            mine = imp(t, B, name)
+            if mine is None or not ref:
+                break
+            m[t] = margin(mine, max(ref))
+        else:
+            rows.append((float(np.mean(list(m.values()))), name, m))
+    print("\nround two's selection (mean margin over the best reference, same seeds and budget):" if rows else
+          "\nround two's selection: no candidate is complete on every task and tuning seed yet")
+    for mean, name, m in sorted(rows, reverse=True):
+        print(f"  {name:20s} mean {mean:+7.1%}  " + "  ".join(f"{t} {v:+7.1%}" for t, v in m.items()))
+    return max(rows)[1] if rows else None
 
 
 def baselines(tuned: dict, task: str) -> dict:
@@ -210,7 +288,7 @@ def append(out: Path, rec: dict) -> list[dict]:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--phase", choices=("tune", "held-out"), required=True)
+    ap.add_argument("--phase", choices=("tune", "held-out", "tune2"), required=True)
     ap.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS)
     ap.add_argument("--only", nargs="+", help="configurations by name (default: all of the phase)")
     ap.add_argument("--seeds", nargs="+", type=int)
@@ -221,7 +299,9 @@ def main():
     ap.add_argument("--table", action="store_true", help="print the table of what is there; run nothing")
     a = ap.parse_args()
     tuned = json.loads(Path(a.tuned).read_text())
-    seeds = tuple(a.seeds or (TUNING_SEEDS if a.phase == "tune" else HELD_OUT_SEEDS))
+    seeds = tuple(a.seeds or (HELD_OUT_SEEDS if a.phase == "held-out" else TUNING_SEEDS))
+    if a.phase == "tune2" and set(seeds) & set(HELD_OUT_SEEDS):
+        raise SystemExit(f"tuning seeds must not include the held-out seeds {HELD_OUT_SEEDS}; got {seeds}")
     if a.phase == "held-out" and set(seeds) & set(TUNING_SEEDS):
         raise SystemExit(f"held-out seeds must not include the tuning seeds {TUNING_SEEDS}; got {seeds}")
     out = Path(a.out or f"docs/results/variant/{a.phase}.jsonl")
@@ -230,12 +310,12 @@ def main():
     print(f"# {platform.processor() or platform.machine()}, codescape {cs.__version__}; {len(records)} runs in {out}")
     if not a.table:
         for task in a.tasks:
-            configs = dict(CANDIDATES) if a.phase == "tune" else {
-                a.preset: (a.preset, {}), "gc-pfo": ("gc-pfo", {}), **baselines(tuned, task)}
+            configs = dict(CANDIDATES) if a.phase == "tune" else {**ROUND2, **references(task, tuned)} \
+                if a.phase == "tune2" else {a.preset: (a.preset, {}), "gc-pfo": ("gc-pfo", {}), **baselines(tuned, task)}
             bad = sorted(set(a.only or ()) - set(configs))
             if bad:
                 raise SystemExit(f"unknown configuration {bad}; choose from {', '.join(configs)}")
-            B = a.budget or LAPTOP.budget[task]
+            B = a.budget or (ROUND2_BUDGET if a.phase == "tune2" else LAPTOP.budget)[task]
             for seed in seeds:  # every configuration on a seed before the next seed: a partial sweep is paired
                 for name in a.only or list(configs):
                     algo, opts = configs[name]
@@ -250,6 +330,8 @@ def main():
         verdict(records, tuned, a.preset)
     if a.phase == "tune":
         selection(records, tuned)
+    if a.phase == "tune2":
+        selection2(records, tuned)
 
 
 if __name__ == "__main__":
