@@ -364,7 +364,8 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     for heading in ("Deviations from the paper's protocol", "Headline", "codescape's own variant", "Why the literal algorithm loses here",
                     "GC-PFO+ (codescape)'s own ablation", "GC-PFO w/o P2, k from P", "Sample efficiency", "Exploration",
                     "Ablation", "Landscape structure", "Time-step check",
-                    "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration"):
+                    "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration",
+                    "Every algorithm in the study, ranked", "Reproducibility: every reported loss"):
         assert heading in md, heading
     s = json.loads((out / "summary.json").read_text())
     assert set(s["benchmark"]) == {"locomotion_84", "manipulation_216"}
@@ -377,6 +378,12 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     assert at_dt["margin"] == pytest.approx(s["benchmark"]["locomotion_84"]["margin"]["margin"], rel=1e-9)
     assert not s["timestep_recorded_differs"]  # one process, one program: every design re-evaluates to its record
     assert not json.loads((out / "failed.json").read_text())
+    # every reported design with its spread; each task's best and its best that holds, rendered
+    st = s["stability"]
+    assert st["measured"] == len(st["designs"]) > 0 and st["eps"] == 1e-12 and st["k"] == 16
+    assert set(st["stable_margin"]) == {"locomotion_84", "manipulation_216"}
+    assert {d["task"] for d in s["designs"]} == {"locomotion_84", "manipulation_216"}
+    assert all(d["best"] or d["holds"] for d in s["designs"])
     # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
     assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md
     assert md.count("95% CI") >= 3 * 3 * len(s["benchmark"]) and set(s["patterns"]["locomotion_84"]["raw"]["verdict"]) == {"1", "2", "3"}
