@@ -9,8 +9,8 @@ can share one file; commit the file to share it.
 
 ``--phase tune`` runs the candidates (``CANDIDATES``, or ``--only NAME ...``) on the
 tuning seeds 0-4. ``--phase held-out`` runs the frozen preset, literal GC-PFO and every
-baseline at the hyperparameters the laptop benchmark tuned (``--tuned``: its
-``summary.json``; PFO under both loss scalings) on seeds 100-104, which no choice ever
+baseline at the hyperparameters the laptop benchmark tuned (``--tuned``: its selections
+pinned in ``docs/results/variant/laptop-reference.json``; PFO under both loss scalings) on seeds 100-104, which no choice ever
 saw; it refuses tuning seeds. Both print per task the mean (std) confirmed loss of each
 configuration and its margin over the best of the others it is compared with:
 ``(imp - imp_best) / |imp_best|``, ``imp = (L_init - L) / |L_init|`` as the study's.
@@ -294,7 +294,9 @@ def main():
     ap.add_argument("--seeds", nargs="+", type=int)
     ap.add_argument("--budget", type=int, help="B (default: the laptop scale's per task)")
     ap.add_argument("--preset", default="gc-pfo+", help="the frozen variant (held-out phase)")
-    ap.add_argument("--tuned", default="docs/results/laptop/summary.json")
+    ap.add_argument("--tuned", default="docs/results/variant/laptop-reference.json",
+                    help="the laptop study's L_init and selections the variant's runs are made against (pinned at "
+                         "ad77616; a later laptop study does not move them)")
     ap.add_argument("--out", default=None, help="JSON lines file (default docs/results/variant/<phase>.jsonl)")
     ap.add_argument("--table", action="store_true", help="print the table of what is there; run nothing")
     a = ap.parse_args()

@@ -21,8 +21,10 @@ COMPARE = {"paper-locomotion": "laptop", "paper": "laptop"}
 @dataclass(frozen=True)
 class References:
     """Committed results a report compares with: another scale's ``summary.json``
-    (``other``: its scale's name, ``other_path``: where it was read) and the variant's held-out
-    runs (``held_out``: one dict per JSON line). None where there is none."""
+    (``other``: its scale's name, ``other_path``: where it was read), the variant's held-out
+    runs (``held_out``: one dict per JSON line) and the laptop study they were run against
+    (``laptop_summary``: ``docs/results/variant/laptop-reference.json``, its ``L_init`` per task).
+    None where there is none."""
 
     other: str | None = None
     other_summary: dict | None = None
@@ -99,5 +101,8 @@ def committed(scale_name: str) -> References:
     path, theirs = summary(other) if other else (None, None)
     held = _committed("variant", "held-out.jsonl")
     recs = [json.loads(line) for line in held.read_text().splitlines() if line.strip()] if held else None
+    # the held-out runs were made against the laptop study pinned at ad77616 (its L_init and selections)
+    pinned = _committed("variant", "laptop-reference.json")
+    reference = cio.load_json(pinned) if pinned else summary("laptop")[1]
     return References(other if theirs is not None else None, theirs,
-                      str(path.relative_to(path.parents[3])) if path else None, summary("laptop")[1], recs)
+                      str(path.relative_to(path.parents[3])) if path else None, reference, recs)
