@@ -7,7 +7,7 @@ def add_parser(p):
     from ..study.scales import PARTS, SCALES, TASKS
 
     p.add_argument("--scale", default="smoke", choices=list(SCALES),
-                   help="smoke: every part in minutes; laptop: the whole study reduced (about an hour on 2 cores); "
+                   help="smoke: every part in minutes; laptop: the whole study reduced (about 2 hours on 2 cores with the peers); "
                         "paper: the paper's sizes; paper-locomotion: the paper's sizes on the two locomotion tasks")
     p.add_argument("--out", default=None, help="study directory (default runs/study-<scale>); rerun to resume")
     p.add_argument("--only", action="append", default=[], metavar="PART_OR_TASK",
