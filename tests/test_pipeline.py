@@ -93,11 +93,11 @@ def hand_made(tmp_path):
     sel = pl.selection(SC, tasks, load_results(root))
     for c in pl.efficiency_cells(SC, tasks, sel):
         _finish(root, c, _run_result(min(L for _, L in CURVES[c.algo][c.seed]), CURVES[c.algo][c.seed]))
-    for c in pl.stability_cells(SC, parts, tasks, sel):  # every design holds but GA's: median -0.17, spread 0.04
+    for c in pl.stability_cells(SC, parts, tasks, sel):  # every design holds but GA's: median -0.17, spread 0.04,
         src = load_results(root).row(c.extra["design"].removeprefix("cells/").removesuffix("/best.npz"))
-        L = src.best_loss
+        L = src.best_loss  # and GA's designs give -0.17 where the copies ran (another machine than their runs')
         spread = {"median": -0.17, "low": -0.19, "high": -0.15} if src.algo == "ga" else {"median": L, "low": L, "high": L}
-        _finish(root, c, {"source": c.extra["design"], "loss": L, **spread, "diverged": False, "losses": [], "eps": 1e-12,
+        _finish(root, c, {"source": c.extra["design"], "loss": -0.17 if src.algo == "ga" else L, **spread, "diverged": False, "losses": [], "eps": 1e-12,
                           "k": 16, "seed": c.seed})
     return summarise(load_results(root), References())
 
@@ -149,6 +149,9 @@ def test_the_documents_are_rendered_from_a_summary_alone(hand_made, tmp_path):
     assert f"| {T} | 50.0% | GA -25.0% | 300.0% | 433.3% (next best GA) | 29% (GA) | +271.0 points |" in md
     assert "| -0.3 ± 0 | -0.31 | 50.0% | — | 0 of 3 |" in md  # GC-PFO's row: no design marked
     assert "3 of the 21 reported designs spread wider than 1e-06" in md
+    assert "-0.15 | -0.17 | -0.17 | -0.19 | -0.15 | no |" in md  # recorded by its run, where the copies ran
+    assert "3 of the 21 designs gave the stability part, evaluated alone again, another loss" in md
+    assert "holds the recorded loss for 3 of them" in md
     assert "| locomotion_84 | SGD | 2x | 3/3 | seed 0: 1x, seed 1: 2x, seed 2: 6x |" in md
     assert "| locomotion_84 | GA | 10x | 1/3 | seed 0: 10x, seed 1: never, seed 2: never |" in md
     assert "| locomotion_84 | Adam | > 10x (never) | 0/3 |" in md

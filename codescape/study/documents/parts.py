@@ -110,7 +110,8 @@ def designs(doc: Doc, s: dict, sc: Scale, figs: dict):
     for d in s["designs"]:
         refined = "".join(f", at dt / {f}: {v:.4g}" for f, v in d["refined"].items())
         sp = d.get("spread")
-        spread = (f"; moved copies: median {sp['median']:.4g}, {sp['low']:.4g} to {sp['high']:.4g}"
+        spread = (f"; moved copies: median {sp['median']:.4g}, {sp['low']:.4g} to {sp['high']:.4g}, "
+                  f"spread {sp['high'] - sp['low']:.2g}"
                   + (", a copy diverged" if sp["diverged"] else "")) if sp else ""
         doc.figure(figs.get(f"design_png_{d['cell']}"),
                    f"{d['task']}: {_which(d, s['holds_within'])} ({d['algo']}, {d['seed']}), loss "
@@ -133,8 +134,20 @@ def reproducibility(doc: Doc, s: dict, sc: Scale, figs: dict):
           "can give differently; the median stands beside it.")
     rows = sorted(((src, d) for src, d in st["designs"].items() if d["unstable"]),
                   key=lambda kv: (-(kv[1]["high"] - kv[1]["low"]), kv[0]))
-    if not rows:
-        return
-    doc.table(["design (its run)", "confirmed loss", "median of the copies", "lowest", "highest", "a copy diverged"],
-              [[src.removeprefix("cells/").removesuffix("/best.npz"), f"{d['loss']:.6g}", f"{d['median']:.6g}",
-                f"{d['low']:.6g}", f"{d['high']:.6g}", "yes" if d["diverged"] else "no"] for src, d in rows])
+    if rows:
+        doc.table(["design (its run)", "confirmed loss (recorded by its run)", "its loss where the copies ran",
+                   "median of the copies", "lowest", "highest", "a copy diverged"],
+                  [[src.removeprefix("cells/").removesuffix("/best.npz"), _g(d.get("recorded")), _g(d["loss"]),
+                    _g(d["median"]), _g(d["low"]), _g(d["high"]), "yes" if d["diverged"] else "no"] for src, d in rows])
+    moved = [d for d in st["designs"].values() if d.get("recorded") is not None and d["loss"] != d["recorded"]
+             and not abs(d["loss"] - d["recorded"]) <= 1e-9]
+    if moved:
+        held = sum(d["low"] <= d["recorded"] <= d["high"] for d in moved)
+        doc.p(f"{len(moved)} of the {st['measured']} designs gave the stability part, evaluated alone again, another loss "
+              f"than their run recorded (by more than 1e-9; the cells' machines are listed at the end); the spread of "
+              f"the moved copies holds the recorded loss for {held} of them. The report's other tables keep the "
+              "recorded loss.")
+
+
+def _g(v) -> str:
+    return "—" if v is None else f"{v:.6g}"

@@ -68,14 +68,21 @@ def _readings(ctx: Context, got: dict) -> dict:
     return {t: {k: {a: _count(rs) for a, rs in by.items()} for k, by in groups.items()} for t, groups in out.items()}
 
 
+def _recorded(ctx: Context, src: str) -> float | None:
+    """The confirmed loss the run recorded for the design at ``src`` (``cells/<id>/best.npz``): the
+    stability part re-evaluates it, maybe on another machine, and may get another loss."""
+    cid = src.removeprefix("cells/").removesuffix("/best.npz")
+    return ctx.results.row(cid).best_loss if cid in ctx.results else None
+
+
 def stability(ctx: Context, s: dict) -> dict:
     """``stability``: every measured design, the marked ones per table, the stable margin."""
     cells = pl.stability_cells(ctx.sc, ctx.parts, ctx.tasks, ctx.selection)
     got = {c.extra["design"]: ctx.results.row(c.id).result for c in cells if c.id in ctx.results}
     if not got:
         return {}
-    designs = {src: {k: r[k] for k in ("loss", "median", "low", "high", "diverged")} | {"unstable": unstable(r)}
-               for src, r in got.items()}
+    designs = {src: {k: r[k] for k in ("loss", "median", "low", "high", "diverged")}
+               | {"unstable": unstable(r), "recorded": _recorded(ctx, src)} for src, r in got.items()}
     per, margin = _selected(ctx, s.get("benchmark", {}), got)
     out = {"tolerance": TOLERANCE, "eps": float(ctx.sc.stability_eps), "k": int(ctx.sc.stability_k),
            "designs": designs, "selected": per, "stable_margin": margin,
