@@ -5,7 +5,6 @@ and an algorithm joining a committed study with only its own cells run."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import shutil
 import sys
 import textwrap
@@ -18,7 +17,9 @@ import pytest
 import codescape as cs
 from codescape import optim
 from codescape.study import plan as pl
-from codescape.study import reproduce, scale
+from codescape.study import load_results, reproduce, scale, summarise
+from codescape.study.documents import render
+from codescape.study.documents.doc import markdown
 
 ROOT = Path(__file__).parent.parent
 EXAMPLE = "examples.random_search:RandomSearch"
@@ -156,7 +157,7 @@ def test_the_example_joins_the_committed_smoke_store_and_only_its_cells_run(tmp_
     shutil.copytree(FIXTURE, copy)
     had = {str(p.parent.relative_to(copy / "cells")) for p in (copy / "cells").rglob("cell.json")}
     out = tmp_path / "study"
-    r = reproduce("smoke", out, results=copy, algorithms=[EXAMPLE], progress=False)
+    r = reproduce("smoke", out, results=copy, algorithms=[EXAMPLE], progress=False, report=False)
     assert not r["failed"]
     ran = {i for i in r["cells"] if i not in had}
     mine = EXAMPLE.replace(":", ".")
@@ -169,12 +170,12 @@ def test_the_example_joins_the_committed_smoke_store_and_only_its_cells_run(tmp_
     sc = dataclasses.replace(scale("smoke"), algorithms=(EXAMPLE,))
     assert {c.id for t in sc.tasks for c in pl.benchmark_cells(sc, t) if c.algo == EXAMPLE} <= ran
     assert any("/timestep/" in i for i in ran) and any(r["cells"][i]["spec"]["restarts"] for i in ran)  # efficiency
-    s = json.loads((out / "summary.json").read_text())
+    s = summarise(load_results(out))  # the report's numbers; its documents without the figures
     for t in sc.tasks:
         b = s["benchmark"][t]
         assert EXAMPLE in b["improvement"] and EXAMPLE in b["added_margin"] and EXAMPLE in b["ranking"]
     assert s["added_algorithms"] == [EXAMPLE]
-    md = (out / "report.md").read_text()
+    md = markdown(render(s))
     assert "Every algorithm in the study, ranked" in md and "added (not the paper's)" in md
     assert (copy / "study.json").read_text().count("random_search") == 1  # the store keeps it in its study
     again = reproduce("smoke", tmp_path / "again", results=copy, progress=False, report=False)  # no --algorithm
