@@ -24,9 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from codescape import io as cio  # noqa: E402
 from codescape.study.cells import make_task  # noqa: E402
-
-#: a recorded loss is reproduced when the new one is this close
-EXACT = 1e-9
+from codescape.tasks.stability import EXACT  # noqa: E402  (a recorded loss is reproduced this close)
 
 
 def _records(store: Path) -> tuple[list[dict], dict]:

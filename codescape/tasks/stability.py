@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Stability", "stability", "EPS", "K", "TOLERANCE"]
+__all__ = ["Stability", "stability", "EPS", "K", "TOLERANCE", "EXACT"]
 
 #: the default length of each move, box units (module docstring)
 EPS = 1e-12
@@ -30,6 +30,8 @@ EPS = 1e-12
 K = 16
 #: the spread (``high - low``) above which the study marks a design as not reproducible
 TOLERANCE = 1e-6
+#: a loss evaluated again reproduces a recorded one when it is this close (a smooth design's copies agree to it)
+EXACT = 1e-9
 
 
 @dataclass(frozen=True)

@@ -139,14 +139,11 @@ def reproducibility(doc: Doc, s: dict, sc: Scale, figs: dict):
                    "median of the copies", "lowest", "highest", "a copy diverged"],
                   [[src.removeprefix("cells/").removesuffix("/best.npz"), _g(d.get("recorded")), _g(d["loss"]),
                     _g(d["median"]), _g(d["low"]), _g(d["high"]), "yes" if d["diverged"] else "no"] for src, d in rows])
-    moved = [d for d in st["designs"].values() if d.get("recorded") is not None and d["loss"] != d["recorded"]
-             and not abs(d["loss"] - d["recorded"]) <= 1e-9]
-    if moved:
-        held = sum(d["low"] <= d["recorded"] <= d["high"] for d in moved)
-        doc.p(f"{len(moved)} of the {st['measured']} designs gave the stability part, evaluated alone again, another loss "
-              f"than their run recorded (by more than 1e-9; the cells' machines are listed at the end); the spread of "
-              f"the moved copies holds the recorded loss for {held} of them. The report's other tables keep the "
-              "recorded loss.")
+    if st.get("moved"):
+        doc.p(f"{st['moved']} of the {st['measured']} designs gave the stability part, evaluated alone again, another "
+              f"loss than their run recorded (by more than {st['exact']:g}; the cells' machines are listed at the end); "
+              f"the spread of the moved copies holds the recorded loss for {st['moved_held']} of them. The report's "
+              "other tables keep the recorded loss.")
 
 
 def _g(v) -> str:

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import definitions as sm
 from .. import plan as pl
-from ...tasks.stability import TOLERANCE
+from ...tasks.stability import EXACT, TOLERANCE
 from .context import Context
 
 __all__ = ["stability", "unstable"]
@@ -84,7 +84,10 @@ def stability(ctx: Context, s: dict) -> dict:
     designs = {src: {k: r[k] for k in ("loss", "median", "low", "high", "diverged")}
                | {"unstable": unstable(r), "recorded": _recorded(ctx, src)} for src, r in got.items()}
     per, margin = _selected(ctx, s.get("benchmark", {}), got)
-    out = {"tolerance": TOLERANCE, "eps": float(ctx.sc.stability_eps), "k": int(ctx.sc.stability_k),
+    # designs whose loss where the copies ran is another than their run recorded (a later machine's)
+    moved = [d for d in designs.values() if d["recorded"] is not None and abs(d["loss"] - d["recorded"]) > EXACT]
+    out = {"tolerance": TOLERANCE, "eps": float(ctx.sc.stability_eps), "k": int(ctx.sc.stability_k), "exact": EXACT,
+           "moved": len(moved), "moved_held": sum(d["low"] <= d["recorded"] <= d["high"] for d in moved),
            "designs": designs, "selected": per, "stable_margin": margin,
            "unstable": sum(d["unstable"] for d in designs.values()), "measured": len(designs)}
     if "timestep" in s:

@@ -10,6 +10,7 @@ import numpy as np
 
 from .. import plan as pl
 from .. import definitions as sm
+from ...tasks.stability import EXACT
 from .context import Context
 
 __all__ = ["timestep"]
@@ -36,7 +37,7 @@ def _checked(ctx: Context):
         got.setdefault(c.task, {}).setdefault(c.extra["design"].split("/")[2], []).append(losses)
         src = ctx.results.row(str(Path(c.extra["design"]).parent.relative_to("cells")))
         recorded = src.best_loss
-        if abs(recorded - losses["1"]) > 1e-9:
+        if abs(recorded - losses["1"]) > EXACT:
             differs.append({"cell": str(Path(c.extra["design"]).parent), "recorded": recorded, "now": losses["1"],
                             "other_build": _compiled_for(src.versions) != _compiled_for(row.versions)})
     return got, init, differs
