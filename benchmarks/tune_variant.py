@@ -8,10 +8,12 @@ killed or interrupted sweep resumes where it stopped, and several sweeps (say on
 can share one file; commit the file to share it.
 
 ``--phase tune`` runs the candidates (``CANDIDATES``, or ``--only NAME ...``) on the
-tuning seeds 0-4. ``--phase held-out`` runs the frozen preset, literal GC-PFO and every
+tuning seeds 0-4. ``--phase held-out`` runs the frozen preset (``--preset``), literal GC-PFO and every
 baseline at the hyperparameters the laptop benchmark tuned (``--tuned``: its selections
-pinned in ``docs/results/variant/laptop-reference.json``; PFO under both loss scalings) on seeds 100-104, which no choice ever
-saw; it refuses tuning seeds. Both print per task the mean (std) confirmed loss of each
+pinned in ``docs/results/variant/laptop-reference.json``; PFO under both loss scalings) and, on
+the locomotion tasks, every baseline at the paper-locomotion study's selection
+(``NAME@paper-locomotion``, the peers among them once that study holds them: ``at_paper``) on
+seeds 100-104, which no choice ever saw; it refuses tuning seeds. Both print per task the mean (std) confirmed loss of each
 configuration and its margin over the best of the others it is compared with:
 ``(imp - imp_best) / |imp_best|``, ``imp = (L_init - L) / |L_init|`` as the study's.
 
@@ -35,6 +37,14 @@ margins at 50,000, is larger. ``--table`` prints the selection.
     python benchmarks/tune_variant.py --phase tune2 --tasks locomotion_84 locomotion_155
     python benchmarks/tune_variant.py --phase tune2 --tasks manipulation_216 manipulation_320
     python benchmarks/tune_variant.py --phase tune2 --table
+
+``--phase horizon`` (issue 39) runs Manipulation_216 at the paper's horizon and environments
+(``HORIZON``: 2,400 steps, 20 environments, B = 2,500, population 100, held-out seeds 100-102),
+where no other run has been made: the preset, literal GC-PFO, Adam at the laptop benchmark's rate
+and one grid step either side, CMA-ES at its laptop setting, into
+``docs/results/variant/horizon.jsonl``, with the L_init of the designs every algorithm starts from.
+
+    python benchmarks/tune_variant.py --phase horizon --preset gc-pfo++
 """
 
 from __future__ import annotations
@@ -54,7 +64,9 @@ from codescape.study.plan import VARIANTS
 from codescape.study.scales import LAPTOP, TASKS
 from codescape.study.summary.landscape import WHY
 from codescape.study.definitions import improvement, margin
-from codescape.study.variant import held_out
+from codescape.study.cells import init_designs
+from codescape.study.variant import AT_PAPER, PRESETS, held_out, is_baseline
+from codescape.tasks.locomotion import ROBOT_INFO
 
 TUNING_SEEDS = (0, 1, 2, 3, 4)
 HELD_OUT_SEEDS = (100, 101, 102, 103, 104)
@@ -154,16 +166,94 @@ def baselines(tuned: dict, task: str) -> dict:
     return out
 
 
+def at_paper(task: str, laptop: dict) -> dict:
+    """On the locomotion tasks, every tuned baseline at the paper-locomotion study's selection (the
+    peers among them once that study has them), named ``algo@paper-locomotion``; those that are the
+    laptop selection's run again (same algorithm, options and population) are left out."""
+    if task not in ROUND2_TUNED:
+        return {}
+    pop = lambda o: o.get("population") or ROBOT_INFO[task].population  # noqa: E731  (None: the task's default)
+    mine = {n: (a, {**o, "population": pop(o)}) for n, (a, o) in baselines(laptop, task).items()}
+    out = {}
+    for n, (a, o) in baselines(json.loads(Path(ROUND2_TUNED[task]).read_text()), task).items():
+        if is_baseline(n) and mine.get(n) != (a, {**o, "population": pop(o)}):
+            out[n + AT_PAPER] = (a, o)
+    return out
+
+
+#: Manipulation_216 at the paper's horizon and environments (the task's defaults: 2,400 steps, 20
+#: environments), where no other run has been made: held-out seeds, B = 2,500, population 100
+HORIZON = {"task": "manipulation_216", "settings": {}, "budget": 2_500, "population": 100, "seeds": (100, 101, 102),
+           "init_designs": 32}
+
+
+def horizon_configs(laptop: dict, preset: str) -> dict:
+    """The horizon check's configurations: the preset, literal GC-PFO, Adam at the laptop benchmark's
+    rate and one grid step (x10) either side, CMA-ES at its laptop setting; all at ``HORIZON``'s population."""
+    sel = laptop["benchmark"][HORIZON["task"]]["selection"]
+    lr = float(sel["adam"]["hparams"]["learning_rate"])
+    pop = {"population": HORIZON["population"]}
+    return {preset: (preset, pop), "gc-pfo": ("gc-pfo", pop),
+            **{("adam" if f == 1 else f"adam-lr{lr * f:g}"): ("adam", {"learning_rate": lr * f, **pop}) for f in (1, 0.1, 10)},
+            "cma-es": ("cma-es", {**sel["cma-es"]["hparams"], **pop})}
+
+
+def horizon_init(out: Path) -> float:
+    """L_init at the paper's horizon: the mean float64 loss of the designs every algorithm starts
+    from (as the study's ``init`` cell), computed once and kept as the file's ``L_init`` line."""
+    for r in read(out):
+        if r["name"] == "L_init":
+            return float(r["loss"])
+    task = _task(HORIZON["task"], HORIZON["settings"])
+    L = np.asarray(task.confirm(init_designs(0, HORIZON["init_designs"], task.dim)), float)
+    rec = {"name": "L_init", "task": HORIZON["task"], "seed": 0, "budget": 0, "settings": HORIZON["settings"],
+           "loss": float(L[np.isfinite(L)].mean()), "losses": L.tolist()}
+    append(out, rec)
+    return rec["loss"]
+
+
+def horizon_table(records: list[dict]):
+    L0 = next((r["loss"] for r in records if r["name"] == "L_init"), None)
+    runs = [r for r in records if r["name"] != "L_init"]
+    for B in sorted({r["budget"] for r in runs}) if L0 is not None else ():
+        rs = [r for r in runs if r["budget"] == B]
+        names = sorted({r["name"] for r in rs})
+        seeds = sorted(set.intersection(*({r["seed"] for r in rs if r["name"] == n} for n in names)))
+        print(f"\n{HORIZON['task']} at the paper's horizon (L_init {L0:.4f}; B {B}, population {HORIZON['population']}; "
+              f"float64 confirmed best losses, on the seeds every configuration has run: {seeds})")
+        imp = {n: float(np.mean(improvement(L0, [r["loss"] for r in rs if r["name"] == n and r["seed"] in seeds])))
+               for n in names} if seeds else {}
+        for n in sorted(imp, key=lambda n: -imp[n]):
+            L = np.array([r["loss"] for r in rs if r["name"] == n and r["seed"] in seeds])
+            others = [imp[m] for m in imp if m != n]
+            print(f"  {n:16s} {L.mean():.4f} ({L.std():.3f})  imp {imp[n]:+.3f}  margin over the best other "
+                  f"{margin(imp[n], max(others)) if others else float('nan'):+7.1%}")
+
+
+def held_out_configs(task: str, laptop: dict, preset: str) -> dict:
+    """The held-out runs on ``task``: the preset, literal GC-PFO, every baseline at the laptop
+    benchmark's selection and, on the locomotion tasks, at the paper-locomotion study's."""
+    return {preset: (preset, {}), "gc-pfo": ("gc-pfo", {}), **baselines(laptop, task), **at_paper(task, laptop)}
+
+
 _TASKS: dict = {}
 
 
-def run_one(task_name: str, algo: str, opts: dict, seed: int, budget: int) -> dict:
-    if task_name not in _TASKS:  # one task object per name: its compiled programs are reused by every run
-        _TASKS[task_name] = tasks.make(task_name, **LAPTOP.tasks[task_name])
-    task = _TASKS[task_name]
+def _task(task_name: str, settings: dict | None = None):
+    """One task object per name and settings (default: the laptop scale's): its compiled programs
+    are reused by every run."""
+    settings = LAPTOP.tasks[task_name] if settings is None else settings
+    key = (task_name, json.dumps(settings, sort_keys=True))
+    if key not in _TASKS:
+        _TASKS[key] = tasks.make(task_name, **settings)
+    return _TASKS[key]
+
+
+def run_one(task_name: str, algo: str, opts: dict, seed: int, budget: int, settings: dict | None = None) -> dict:
+    task = _task(task_name, settings)
     opts = dict(opts)
     pop = opts.pop("population", LAPTOP.population[task_name])
-    if algo in ("gc-pfo", "pfo", *VARIANTS):  # the GC-PFO family at the laptop benchmark's settings
+    if algo in ("gc-pfo", "pfo", *VARIANTS, *PRESETS):  # the GC-PFO family at the laptop benchmark's settings
         opts = {**GC, **opts}
     t0 = time.time()
     res = cs.optimize(task, algo, budget=budget, seed=seed, population=pop, **opts)
@@ -218,6 +308,9 @@ def verdict(records: list[dict], tuned: dict, preset: str):
         miss = f"  (not run yet: {', '.join(r['missing'])})" if r["missing"] else ""
         print(f"  {r['task']:17s} B={r['budget']:6d} {r['loss']:+.4f} vs {r['best']} {r['best_loss']:+.4f}: margin "
               f"{r['margin']:+7.1%}{lit}  seeds {r['seeds']}{miss}")
+        if (e := r.get("every")) is not None:
+            print(f"  {'':17s} {'':8s} against every tuned baseline ({len(e['baselines'])}): {e['loss']:+.4f} vs {e['best']} "
+                  f"{e['best_loss']:+.4f}: margin {e['margin']:+7.1%}  seeds {e['seeds']}")
 
 
 def why(records: list[dict], preset: str):
@@ -288,7 +381,7 @@ def append(out: Path, rec: dict) -> list[dict]:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--phase", choices=("tune", "held-out", "tune2"), required=True)
+    ap.add_argument("--phase", choices=("tune", "held-out", "tune2", "horizon"), required=True)
     ap.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS)
     ap.add_argument("--only", nargs="+", help="configurations by name (default: all of the phase)")
     ap.add_argument("--seeds", nargs="+", type=int)
@@ -304,16 +397,38 @@ def main():
     seeds = tuple(a.seeds or (HELD_OUT_SEEDS if a.phase == "held-out" else TUNING_SEEDS))
     if a.phase == "tune2" and set(seeds) & set(HELD_OUT_SEEDS):
         raise SystemExit(f"tuning seeds must not include the held-out seeds {HELD_OUT_SEEDS}; got {seeds}")
-    if a.phase == "held-out" and set(seeds) & set(TUNING_SEEDS):
+    if a.phase == "horizon":
+        seeds = tuple(a.seeds or HORIZON["seeds"])
+    if a.phase in ("held-out", "horizon") and set(seeds) & set(TUNING_SEEDS):
         raise SystemExit(f"held-out seeds must not include the tuning seeds {TUNING_SEEDS}; got {seeds}")
     out = Path(a.out or f"docs/results/variant/{a.phase}.jsonl")
     records = read(out)
     done = {(r["task"], r["name"], r["seed"], r["budget"]) for r in records}
     print(f"# {platform.processor() or platform.machine()}, codescape {cs.__version__}; {len(records)} runs in {out}")
+    if a.phase == "horizon":
+        if not a.table:
+            horizon_init(out)
+            configs = horizon_configs(tuned, a.preset)
+            bad = sorted(set(a.only or ()) - set(configs))
+            if bad:
+                raise SystemExit(f"unknown configuration {bad}; choose from {', '.join(configs)}")
+            B = a.budget or HORIZON["budget"]
+            for seed in seeds:
+                for name in a.only or list(configs):
+                    algo, opts = configs[name]
+                    if (HORIZON["task"], name, seed, B) in done:
+                        continue
+                    rec = {"name": name, **run_one(HORIZON["task"], algo, opts, seed, B, HORIZON["settings"]),
+                           "settings": HORIZON["settings"]}
+                    records = append(out, rec)
+                    print(f"{HORIZON['task']} (paper horizon) {name} seed {seed} B {B}: {rec['loss']:+.4f} "
+                          f"({rec['seconds']} s)", flush=True)
+        horizon_table(read(out))
+        return
     if not a.table:
         for task in a.tasks:
             configs = dict(CANDIDATES) if a.phase == "tune" else {**ROUND2, **references(task, tuned)} \
-                if a.phase == "tune2" else {a.preset: (a.preset, {}), "gc-pfo": ("gc-pfo", {}), **baselines(tuned, task)}
+                if a.phase == "tune2" else held_out_configs(task, tuned, a.preset)
             bad = sorted(set(a.only or ()) - set(configs))
             if bad:
                 raise SystemExit(f"unknown configuration {bad}; choose from {', '.join(configs)}")

@@ -467,3 +467,23 @@ def test_held_out_compares_on_the_seeds_every_configuration_has_run():
     assert r["margin"] == pytest.approx((3.0 - 3.5) / 3.5) and r["over_literal"] == pytest.approx((3.0 - 1.5) / 1.5)
     assert r["missing"] == ["sgd", "cma-es", "ga", "pfo"]
     assert held_out([rec("adam", 100, -0.6)], {"locomotion_84": -0.2}) == []  # no preset: no row
+    assert "every" not in r  # only the laptop-tuned baselines have run
+
+
+def test_held_out_sets_every_tuned_baseline_beside_the_laptop_ones_without_moving_them():
+    from codescape.study.variant import held_out
+
+    def rec(name, seed, loss):
+        return {"task": "locomotion_84", "budget": 5000, "name": name, "seed": seed, "loss": loss}
+
+    recs = [rec(n, s, v) for n, v in (("gc-pfo+", -0.8), ("gc-pfo", -0.5), ("adam", -0.6)) for s in (100, 101)]
+    (before,) = held_out(recs, {"locomotion_84": -0.2})
+    recs += [rec("cma-es@paper-locomotion", 100, -1.0),  # stronger, on seed 100 only so far
+             rec("gc-pfo++", 100, -1.2)]  # another preset, not a baseline of this one
+    (r,) = held_out(recs, {"locomotion_84": -0.2})
+    assert {k: r[k] for k in before} == before  # the laptop comparison does not move
+    e = r["every"]
+    assert e["seeds"] == [100] and e["best"] == "cma-es@paper-locomotion" and e["baselines"] == ["adam", "cma-es@paper-locomotion"]
+    assert e["margin"] == pytest.approx((3.0 - 4.0) / 4.0)
+    (pp,) = held_out(recs, {"locomotion_84": -0.2}, preset="gc-pfo++")
+    assert pp["seeds"] == [100] and pp["every"]["margin"] == pytest.approx((5.0 - 4.0) / 4.0)

@@ -27,11 +27,12 @@ import numpy as np
 
 from .. import io as cio
 from .plan import ABLATIONS, VARIANTS
+from .variant import PRESETS
 
 __all__ = ["compact_files", "import_cells", "checkout", "export_cell", "export_report", "prune_explored",
            "pack_regions", "unpack_regions", "commit"]
 
-_GC_FAMILY = (*ABLATIONS, *VARIANTS)
+_GC_FAMILY = (*ABLATIONS, *VARIANTS, *PRESETS)  # their history.csv is kept: the diagnostics
 
 
 _PACKED = "regions.npz"  # a landscape cell's regions/ in the store

@@ -3,8 +3,10 @@
 The runs are ``benchmarks/tune_variant.py --phase held-out`` (one JSON line each, in
 ``docs/results/variant/held-out.jsonl``): the frozen preset, literal GC-PFO and every
 baseline at the laptop benchmark's tuned settings, PFO under both loss scalings, on seeds
-100-104 that no choice saw. :func:`held_out` reads them off per task and budget, on the seeds
-every configuration has finished (so a sweep in progress compares like with like).
+100-104 that no choice saw; on the locomotion tasks also every baseline at the paper-locomotion
+study's selection (``cma-es@paper-locomotion``), the peers among them. :func:`held_out` reads
+them off per task and budget, on the seeds every configuration compared has finished (so a
+sweep in progress compares like with like).
 """
 
 from __future__ import annotations
@@ -13,17 +15,44 @@ import numpy as np
 
 from . import definitions as sm
 
-__all__ = ["BASELINES", "held_out"]
+__all__ = ["BASELINES", "PRESETS", "AT_PAPER", "is_baseline", "held_out"]
 
-#: what the preset must beat: the tuned baselines, PFO under both loss scalings among them
+#: the baselines the variants were first held against: the laptop benchmark's tuned settings, PFO
+#: under both loss scalings among them (the row's ``best`` / ``margin``; ``missing`` lists these)
 BASELINES = ("sgd", "adam", "cma-es", "ga", "pfo", "pfo-std")
+#: codescape's frozen presets (``optim/variants.py``), each reported on the held-out seeds
+PRESETS = ("gc-pfo+", "gc-pfo++")
+#: the suffix of a baseline run at the paper-locomotion study's selection (``cma-es@paper-locomotion``)
+AT_PAPER = "@paper-locomotion"
+
+
+def is_baseline(name: str) -> bool:
+    """Every configuration of the held-out runs but literal GC-PFO and the presets is a tuned
+    baseline: the laptop selections, the paper-locomotion ones, the peers."""
+    return name not in ("gc-pfo", *PRESETS)
+
+
+def _compare(rs: list[dict], L0: float, preset: str, base: list[str]) -> dict | None:
+    """The preset against the best of ``base`` (and literal GC-PFO) on the seeds all of them have run."""
+    names = [preset, *(["gc-pfo"] if any(r["name"] == "gc-pfo" for r in rs) else []), *base]
+    seeds = sorted(set.intersection(*({r["seed"] for r in rs if r["name"] == n} for n in names)))
+    if not seeds:
+        return None
+    L = {n: float(np.mean([r["loss"] for r in rs if r["name"] == n and r["seed"] in seeds])) for n in names}
+    imp = {n: float(sm.improvement(L0, L[n])) for n in names}
+    best = max(base, key=lambda n: imp[n])
+    return {"seeds": seeds, "loss": L[preset], "improvement": imp[preset], "best": best, "best_loss": L[best],
+            "best_improvement": imp[best], "margin": sm.margin(imp[preset], imp[best]),
+            "over_literal": sm.margin(imp[preset], imp["gc-pfo"]) if "gc-pfo" in imp else None}
 
 
 def held_out(records: list[dict], l_init: dict, preset: str = "gc-pfo+") -> list[dict]:
     """Per ``(task, budget)`` with the preset and at least one baseline: the preset's and the best
-    baseline's mean confirmed loss and improvement over ``l_init[task]``, the preset's margin
-    over that baseline and over literal GC-PFO (``(imp - imp_other) / |imp_other|``), on the
-    seeds every configuration of that task and budget has run."""
+    laptop-tuned baseline's (``BASELINES``) mean confirmed loss and improvement over
+    ``l_init[task]``, the preset's margin over that baseline and over literal GC-PFO
+    (``(imp - imp_other) / |imp_other|``), on the seeds every one of them has run; and under
+    ``every``, the same against every tuned baseline run there (:func:`is_baseline`: the
+    paper-locomotion selections and the peers too), on the seeds all of those have run."""
     out = []
     for task, B in sorted({(r["task"], r["budget"]) for r in records}):
         if task not in l_init:
@@ -33,17 +62,12 @@ def held_out(records: list[dict], l_init: dict, preset: str = "gc-pfo+") -> list
         base = [n for n in names if n in BASELINES]
         if preset not in names or not base:
             continue
-        seeds = sorted(set.intersection(*({r["seed"] for r in rs if r["name"] == n} for n in names)))
-        if not seeds:
+        row = _compare(rs, l_init[task], preset, base)
+        if row is None:
             continue
-        L = {n: float(np.mean([r["loss"] for r in rs if r["name"] == n and r["seed"] in seeds])) for n in names}
-        imp = {n: float(sm.improvement(l_init[task], L[n])) for n in names}
-        best = max(base, key=lambda n: imp[n])
-        out.append({
-            "task": task, "budget": B, "seeds": seeds, "preset": preset, "loss": L[preset], "improvement": imp[preset],
-            "best": best, "best_loss": L[best], "best_improvement": imp[best],
-            "margin": sm.margin(imp[preset], imp[best]),
-            "over_literal": sm.margin(imp[preset], imp["gc-pfo"]) if "gc-pfo" in imp else None,
-            "missing": [n for n in BASELINES if n not in names],
-        })
+        row = {"task": task, "budget": B, "preset": preset, **row, "missing": [n for n in BASELINES if n not in names]}
+        every = [n for n in names if is_baseline(n)]
+        if set(every) != set(base) and (e := _compare(rs, l_init[task], preset, every)) is not None:
+            row["every"] = {**e, "baselines": every}
+        out.append(row)
     return out

@@ -133,16 +133,24 @@ def _held_out(doc: Doc, s: dict):
     rows = s.get("held_out")
     if not rows:
         return
-    doc.h(3, "codescape's variant on held-out seeds")
-    doc.p("The evidence for the variant: benchmarks/tune_variant.py --phase held-out (docs/results/variant/held-out.jsonl) "
-          "runs it, literal GC-PFO and every baseline at the laptop benchmark's tuned settings (PFO under both loss "
-          "scalings) at the laptop scale's task settings, on seeds 100-104 that no choice saw; every loss confirmed "
-          "in float64. Each row compares on the seeds every configuration has run.")
-    doc.table(["task", "B", "GC-PFO+ confirmed best (mean)", "best baseline (mean)", "margin", "margin over literal GC-PFO",
-               "seeds", "baselines not run yet"],
-              [[r["task"], f"{r['budget']:,}", f"{r['loss']:.4g}", f"{label(r['best'])} {r['best_loss']:.4g}",
-                pct(r["margin"]), pct(r["over_literal"]), ", ".join(map(str, r["seeds"])), ", ".join(r["missing"]) or "—"]
-               for r in rows])
+    doc.h(3, "codescape's variants on held-out seeds")
+    doc.p("The evidence for the variants: benchmarks/tune_variant.py --phase held-out (docs/results/variant/held-out.jsonl) "
+          "runs each preset, literal GC-PFO and every baseline at the laptop benchmark's tuned settings (PFO under both "
+          "loss scalings) at the laptop scale's task settings, on seeds 100-104 that no choice saw; every loss confirmed "
+          "in float64. On the locomotion tasks it also runs every baseline at the paper-locomotion study's selection and "
+          "the peers there: the last column is the margin over the best of all of them. Each comparison is on the seeds "
+          "every configuration in it has run.")
+
+    def every(r):
+        e = r.get("every")
+        return "—" if e is None else (f"{pct(e['margin'])} ({label(e['best'])} {e['best_loss']:.4g}; "
+                                      f"{len(e['baselines'])} baselines, seeds {', '.join(map(str, e['seeds']))})")
+
+    doc.table(["task", "B", "variant", "confirmed best (mean)", "best laptop-tuned baseline (mean)", "margin",
+               "margin over literal GC-PFO", "seeds", "baselines not run yet", "margin over every tuned baseline"],
+              [[r["task"], f"{r['budget']:,}", label(r["preset"]), f"{r['loss']:.4g}",
+                f"{label(r['best'])} {r['best_loss']:.4g}", pct(r["margin"]), pct(r["over_literal"]),
+                ", ".join(map(str, r["seeds"])), ", ".join(r["missing"]) or "—", every(r)] for r in rows])
 
 
 def comparison(doc: Doc, s: dict, sc: Scale):

@@ -160,9 +160,10 @@ def compare(ctx: Context, bench: dict) -> dict:
 
 
 def held_out(ctx: Context) -> dict:
-    """The variant on held-out seeds (``study/variant.py``), from the committed runs."""
+    """codescape's presets on held-out seeds (``study/variant.py``), from the committed runs."""
     ref = ctx.references
     if ref.held_out is None or ref.laptop_summary is None:
         return {}
-    rows = variant.held_out(ref.held_out, {t: b["L_init"] for t, b in ref.laptop_summary["benchmark"].items()})
+    L0 = {t: b["L_init"] for t, b in ref.laptop_summary["benchmark"].items()}
+    rows = [r for preset in variant.PRESETS for r in variant.held_out(ref.held_out, L0, preset)]
     return {"held_out": rows} if rows else {}
