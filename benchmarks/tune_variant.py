@@ -237,6 +237,8 @@ def held_out_configs(task: str, laptop: dict, preset: str) -> dict:
 
 
 _TASKS: dict = {}
+#: each run's best design is also confirmed at this many times smaller a time step (``loss_dt4``)
+DT_FACTOR = 4
 
 
 def _task(task_name: str, settings: dict | None = None):
@@ -257,12 +259,19 @@ def run_one(task_name: str, algo: str, opts: dict, seed: int, budget: int, setti
         opts = {**GC, **opts}
     t0 = time.time()
     res = cs.optimize(task, algo, budget=budget, seed=seed, population=pop, **opts)
-    loss = float(task.confirm(np.asarray(res.best_x)[None])[0])
+    x = np.asarray(res.best_x, float)
+    loss = float(task.confirm(x[None])[0])
+    seconds = round(time.time() - t0, 1)
     cols = {c: res.column(c).astype(float) for c in WHY if res.history and c in res.history[0]}
     diag = {c: float(np.mean(v[np.isfinite(v)])) for c, v in cols.items() if np.isfinite(v).any()}
-    return {"task": task_name, "algo": algo, "options": opts, "population": pop, "seed": seed, "budget": budget,
-            "loss": loss, "found": float(res.best_loss), "seconds": round(time.time() - t0, 1),
-            "frozen_region_iterations": list(res.frozen_region_iterations), "diagnostics": diag}
+    out = {"task": task_name, "algo": algo, "options": opts, "population": pop, "seed": seed, "budget": budget,
+           "loss": loss, "found": float(res.best_loss), "seconds": seconds,
+           "frozen_region_iterations": list(res.frozen_region_iterations), "diagnostics": diag, "best_x": x.tolist()}
+    if task_name in tasks.refinable():  # does the design exploit the time step? its float64 loss at dt / 4
+        fine = _task(task_name, tasks.refined(task_name, DT_FACTOR, **(LAPTOP.tasks[task_name] if settings is None
+                                                                       else settings)))
+        out["loss_dt4"] = float(fine.confirm(x[None])[0])
+    return out
 
 
 def l_init(tuned: dict, task: str) -> float:
@@ -308,6 +317,10 @@ def verdict(records: list[dict], tuned: dict, preset: str):
         miss = f"  (not run yet: {', '.join(r['missing'])})" if r["missing"] else ""
         print(f"  {r['task']:17s} B={r['budget']:6d} {r['loss']:+.4f} vs {r['best']} {r['best_loss']:+.4f}: margin "
               f"{r['margin']:+7.1%}{lit}  seeds {r['seeds']}{miss}")
+        fine = {n: [q["loss_dt4"] for q in records if q["task"] == r["task"] and q["budget"] == r["budget"]
+                    and q["name"] == n and q["seed"] in r["seeds"] and "loss_dt4" in q] for n in (preset, r["best"])}
+        if all(len(v) == len(r["seeds"]) for v in fine.values()):
+            print(f"  {'':17s} {'':8s} at dt / {DT_FACTOR}: {np.mean(fine[preset]):+.4f} vs {np.mean(fine[r['best']]):+.4f}")
         if (e := r.get("every")) is not None:
             print(f"  {'':17s} {'':8s} against every tuned baseline ({len(e['baselines'])}): {e['loss']:+.4f} vs {e['best']} "
                   f"{e['best_loss']:+.4f}: margin {e['margin']:+7.1%}  seeds {e['seeds']}")
