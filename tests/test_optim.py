@@ -13,7 +13,7 @@ from conftest import assert_close
 
 
 def test_names():
-    assert optim.names() == ["gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+", "sgd", "adam", "cma-es", "ga",
+    assert optim.names() == ["gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+", "gc-pfo++", "sgd", "adam", "cma-es", "ga",
                              "guided-es", "sep-cma-es", "asebo"]
 
 

@@ -9,11 +9,11 @@ from .many import optimize_many
 from .result import Result
 from .ablations import GCPFONoP2, GCPFONoP3
 from .pfo import GCPFO, PFO
-from .variants import GCPFOPlus
+from .variants import GCPFOPlus, GCPFOPlusPlus
 from .peers import ASEBO, GuidedES, SepCMAES
 
 __all__ = [
     "Algorithm", "make", "names", "resolve", "hyperparameters", "jitted", "sanitize",
-    "GCPFO", "PFO", "GCPFONoP2", "GCPFONoP3", "GCPFOPlus", "SGD", "Adam", "CMAES", "GA", "GuidedES", "SepCMAES", "ASEBO",
+    "GCPFO", "PFO", "GCPFONoP2", "GCPFONoP3", "GCPFOPlus", "GCPFOPlusPlus", "SGD", "Adam", "CMAES", "GA", "GuidedES", "SepCMAES", "ASEBO",
     "Result", "optimize", "optimize_many", "default_population",
 ]

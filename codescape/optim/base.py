@@ -232,8 +232,8 @@ def _entry_points() -> dict:
 
 def names() -> list[str]:
     """Registered algorithm names, those installed packages register (:data:`ENTRY_POINTS`) included."""
-    order = ["gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+", "sgd", "adam", "cma-es", "ga", "guided-es",
-             "sep-cma-es", "asebo"]
+    order = ["gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3", "gc-pfo+", "gc-pfo++", "sgd", "adam", "cma-es", "ga",
+             "guided-es", "sep-cma-es", "asebo"]
     known = set(_REGISTRY) | set(_entry_points())
     return [n for n in order if n in known] + sorted(known - set(order))
 

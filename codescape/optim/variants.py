@@ -1,11 +1,14 @@
-"""codescape's own GC-PFO variant: a named preset of the options beyond the paper.
+"""codescape's own GC-PFO variants: named presets of the options beyond the paper.
 
 ``gc-pfo+`` is :class:`~codescape.optim.pfo.GCPFO` with other defaults, frozen from the
 tuning sweep alone (``benchmarks/tune_variant.py --phase tune``: the laptop scale's
 settings and budgets, tuning seeds 0-4, ``docs/results/variant/tune.jsonl``; the rule:
 the largest mean margin over each task's best tuned baseline), and reported on held-out
-seeds (``--phase held-out``, seeds 100-104). ``gc-pfo`` stays the paper's literal
-algorithm. Every default can still be overridden like any option.
+seeds (``--phase held-out``, seeds 100-104). ``gc-pfo++`` is round two's (issue 39): chosen at
+the budgets it is reported at (``--phase tune2``: 25,000 evaluations on the locomotion tasks, the
+laptop sizes on manipulation, then the two finalists at 50,000 on the locomotion tasks;
+``docs/results/variant/tune2.jsonl``, the rule in ``docs/study.md``). ``gc-pfo`` stays the paper's
+literal algorithm. Every default can still be overridden like any option.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from typing import ClassVar
 from .base import register
 from .pfo import GCPFO
 
-__all__ = ["GCPFOPlus"]
+__all__ = ["GCPFOPlus", "GCPFOPlusPlus"]
 
 
 @register
@@ -40,3 +43,25 @@ class GCPFOPlus(GCPFO):
     shrinkage: float = 1.0
     grad_step: float = 3.0
     dead: str = "reseed"
+
+
+@register
+@dataclass(frozen=True)
+class GCPFOPlusPlus(GCPFOPlus):
+    """GC-PFO++ (codescape's round-two variant; module docstring): the candidate ``all`` of round
+    two's tuning, ``gc-pfo+`` with the three options of ``optim/guidance.py``, the larger mean margin
+    of the two finalists over the best reference on the tuning seeds (locomotion at 50,000;
+    ``docs/study.md``). Its defaults beyond ``gc-pfo+``'s:
+
+    * ``selection_cov=0.2``: each region learns a diagonal covariance from its survivors at rate
+      0.2 (Sep-CMA-ES's rank-mu update), which shapes its isotropic step;
+    * ``chaos_trust=1.0``: a region's gradients weigh ``agreement / tail`` in its step and its
+      drift, so it follows them where they agree and no one of them dominates;
+    * ``momentum=0.02``: each particle carries Adam moments of its own gradient through the
+      resampling and moves at most 0.02 box units per coordinate along them.
+    """
+
+    name: ClassVar[str] = "gc-pfo++"
+    selection_cov: float = 0.2
+    chaos_trust: float = 1.0
+    momentum: float = 0.02
