@@ -10,9 +10,10 @@ can share one file; commit the file to share it.
 ``--phase tune`` runs the candidates (``CANDIDATES``, or ``--only NAME ...``) on the
 tuning seeds 0-4. ``--phase held-out`` runs the frozen preset (``--preset``), literal GC-PFO and every
 baseline at the hyperparameters the laptop benchmark tuned (``--tuned``: its selections
-pinned in ``docs/results/variant/laptop-reference.json``; PFO under both loss scalings) and, on
-the locomotion tasks, every baseline at the paper-locomotion study's selection
-(``NAME@paper-locomotion``, the peers among them once that study holds them: ``at_paper``) on
+pinned in ``docs/results/variant/laptop-reference.json``; PFO under both loss scalings) and every
+baseline at a later study's selection (``at_study``): the paper-locomotion study's on the locomotion
+tasks (``NAME@paper-locomotion``, the peers among them once that study holds them), the current
+laptop study's on manipulation (``NAME@laptop``, the peers among them), on
 seeds 100-104, which no choice ever saw; it refuses tuning seeds. Both print per task the mean (std) confirmed loss of each
 configuration and its margin over the best of the others it is compared with:
 ``(imp - imp_best) / |imp_best|``, ``imp = (L_init - L) / |L_init|`` as the study's.
@@ -166,18 +167,27 @@ def baselines(tuned: dict, task: str) -> dict:
     return out
 
 
-def at_paper(task: str, laptop: dict) -> dict:
-    """On the locomotion tasks, every tuned baseline at the paper-locomotion study's selection (the
-    peers among them once that study has them), named ``algo@paper-locomotion``; those that are the
+#: the later studies whose selections the held-out runs also take (``at_study``): the paper-locomotion
+#: study's on the locomotion tasks, the current laptop study's (which has the peers) on manipulation
+AT_STUDY = {"locomotion_84": ("docs/results/paper-locomotion/summary.json", AT_PAPER),
+            "locomotion_155": ("docs/results/paper-locomotion/summary.json", AT_PAPER),
+            "manipulation_216": ("docs/results/laptop/summary.json", "@laptop"),
+            "manipulation_320": ("docs/results/laptop/summary.json", "@laptop")}
+
+
+def at_study(task: str, laptop: dict) -> dict:
+    """Every tuned baseline at a later study's selection (``AT_STUDY``: the peers among them once that
+    study has them), named ``algo@paper-locomotion`` or ``algo@laptop``; those that are the pinned
     laptop selection's run again (same algorithm, options and population) are left out."""
-    if task not in ROUND2_TUNED:
+    if task not in AT_STUDY:
         return {}
+    path, at = AT_STUDY[task]
     pop = lambda o: o.get("population") or ROBOT_INFO[task].population  # noqa: E731  (None: the task's default)
     mine = {n: (a, {**o, "population": pop(o)}) for n, (a, o) in baselines(laptop, task).items()}
     out = {}
-    for n, (a, o) in baselines(json.loads(Path(ROUND2_TUNED[task]).read_text()), task).items():
+    for n, (a, o) in baselines(json.loads(Path(path).read_text()), task).items():
         if is_baseline(n) and mine.get(n) != (a, {**o, "population": pop(o)}):
-            out[n + AT_PAPER] = (a, o)
+            out[n + at] = (a, o)
     return out
 
 
@@ -232,8 +242,8 @@ def horizon_table(records: list[dict]):
 
 def held_out_configs(task: str, laptop: dict, preset: str) -> dict:
     """The held-out runs on ``task``: the preset, literal GC-PFO, every baseline at the laptop
-    benchmark's selection and, on the locomotion tasks, at the paper-locomotion study's."""
-    return {preset: (preset, {}), "gc-pfo": ("gc-pfo", {}), **baselines(laptop, task), **at_paper(task, laptop)}
+    benchmark's selection and at a later study's (``at_study``)."""
+    return {preset: (preset, {}), "gc-pfo": ("gc-pfo", {}), **baselines(laptop, task), **at_study(task, laptop)}
 
 
 _TASKS: dict = {}
