@@ -137,9 +137,9 @@ def _held_out(doc: Doc, s: dict):
     doc.p("The evidence for the variants: benchmarks/tune_variant.py --phase held-out (docs/results/variant/held-out.jsonl) "
           "runs each preset, literal GC-PFO and every baseline at the laptop benchmark's tuned settings (PFO under both "
           "loss scalings) at the laptop scale's task settings, on seeds 100-104 that no choice saw; every loss confirmed "
-          "in float64. On the locomotion tasks it also runs every baseline at the paper-locomotion study's selection and "
-          "the peers there: the last column is the margin over the best of all of them. Each comparison is on the seeds "
-          "every configuration in it has run.")
+          "in float64. It also runs every baseline at a later study's selection, the peers among them: the "
+          "paper-locomotion study's on the locomotion tasks, the current laptop study's on manipulation. The last column "
+          "is the margin over the best of all of them. Each comparison is on the seeds every configuration in it has run.")
 
     def every(r):
         e = r.get("every")
