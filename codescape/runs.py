@@ -111,18 +111,43 @@ class RunDir:
 
     # -------------------------------------------------------- checkpoints
     def has_checkpoint(self, name: str = "checkpoint") -> bool:
-        return (self.path / f"{name}.npz").exists() and (self.path / f"{name}.json").exists()
+        return (self.path / f"{name}.npz").exists()
 
     def save_checkpoint(self, tree, meta: dict, name: str = "checkpoint", **arrays) -> None:
-        """Store ``tree``'s leaves by key path (plus extra ``arrays``), then ``meta`` as JSON.
+        """Store ``tree``'s leaves by key path, extra ``arrays`` and ``meta`` in one file.
 
-        The arrays are written first: a kill between the two files leaves the
-        old metadata, which :meth:`load_checkpoint` detects by its stamp.
+        ``meta`` travels inside the ``.npz`` as JSON, so the one atomic write
+        replaces the arrays and the metadata together: a kill leaves the previous
+        checkpoint whole. A separate ``{name}.json`` of older code is removed.
         """
         leaves = {f"tree{jax.tree_util.keystr(p)}": np.asarray(v) for p, v in jax.tree_util.tree_flatten_with_path(tree)[0]}
-        stamp = int(meta.get("stamp", 0))
-        cio.save_npz(self.path / f"{name}.npz", _stamp=stamp, **leaves, **arrays)
-        cio.save_json(self.path / f"{name}.json", {**meta, "stamp": stamp})
+        text = json.dumps(meta, default=cio.jsonable)
+        cio.save_npz(self.path / f"{name}.npz", _meta=np.asarray(text), **leaves, **arrays)
+        (self.path / f"{name}.json").unlink(missing_ok=True)
+
+    def checkpoint_meta(self, name: str = "checkpoint") -> dict | None:
+        """The metadata of the stored checkpoint, or None where there is none."""
+        if not self.has_checkpoint(name):
+            return None
+        return self._read_checkpoint(name)[1]
+
+    def _read_checkpoint(self, name: str) -> tuple[dict, dict]:
+        try:
+            z = cio.load_npz(self.path / f"{name}.npz")
+            if "_meta" in z:
+                return z, json.loads(str(z.pop("_meta")))
+            meta = cio.load_json(self.path / f"{name}.json")  # older code: two files, matched by a stamp
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:  # not what save_checkpoint wrote
+            raise ValueError(
+                f"{self.path}/{name}.npz is not a valid checkpoint file ({type(e).__name__}); it cannot be "
+                f"resumed: delete {name}.npz and {name}.json there to start the run again, or choose another --out"
+            ) from None
+        if int(z.pop("_stamp")) != int(meta.get("stamp", 0)):
+            raise ValueError(
+                f"{self.path}/{name}: arrays and metadata are from different saves (a checkpoint of older "
+                f"code, torn by a kill between its two files); delete {name}.npz and {name}.json there to "
+                f"start the run again")
+        return z, meta
 
     def load_checkpoint(self, template, name: str = "checkpoint", derive=None) -> tuple[Any, dict, dict]:
         """``(tree, meta, arrays)`` of a checkpoint; ``tree`` takes ``template``'s structure.
@@ -138,19 +163,11 @@ class RunDir:
             ``tell`` replaces them.
 
         Raises:
-          ValueError: if the arrays and the metadata are from different saves, or
-            a leaf of the template is missing (and cannot be derived).
+          ValueError: if the file is not a checkpoint, an older two-file checkpoint's
+            arrays and metadata are from different saves, or a leaf of the template
+            is missing (and cannot be derived).
         """
-        try:
-            z = cio.load_npz(self.path / f"{name}.npz")
-            meta = cio.load_json(self.path / f"{name}.json")
-        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:  # not what save_checkpoint wrote
-            raise ValueError(
-                f"{self.path}/{name}.npz is not a valid checkpoint file ({type(e).__name__}); it cannot be "
-                f"resumed: delete {name}.npz and {name}.json there to start the run again, or choose another --out"
-            ) from None
-        if int(z.pop("_stamp")) != int(meta.get("stamp", 0)):
-            raise ValueError(f"{self.path}/{name}: arrays and metadata are from different saves")
+        z, meta = self._read_checkpoint(name)
         flat, treedef = jax.tree_util.tree_flatten_with_path(template)
         keys = [f"tree{jax.tree_util.keystr(p)}" for p, _ in flat]
         missing = [k for k in keys if k not in z]

@@ -1,5 +1,8 @@
 """Optimisers: the paper's equations, subspace structure, behaviour on a task, robustness, resumption."""
 
+import json
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -186,6 +189,33 @@ def test_resume_after_kill_equals_uninterrupted(tmp_path, algo, restarts):
     assert len(rows) == 9 and rows[-1]["evaluations"] == 900
 
 
+def test_a_kill_inside_a_checkpoint_write_leaves_a_whole_checkpoint(tmp_path, monkeypatch):
+    """The kill lands just after the checkpoint file is replaced, before the history and the
+    best design are rewritten: the run resumes from the new checkpoint to the uninterrupted
+    result (arrays and metadata are one file, so they cannot be from different saves)."""
+    task = tasks.make("locomotion_84", steps=40)
+    kw = dict(budget=700, seed=3, population=100, checkpoint_every=2)
+    full = cs.optimize(task, "cma-es", **kw)
+    out = tmp_path / "run"
+    write, saves = cs.io.atomic_write, []
+
+    def killed_after_the_second_checkpoint(path, data):
+        write(path, data)
+        saves.append(Path(path).name)
+        if saves.count("checkpoint.npz") == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(cs.io, "atomic_write", killed_after_the_second_checkpoint)
+    with pytest.raises(KeyboardInterrupt):
+        cs.optimize(task, "cma-es", out=out, **kw)
+    monkeypatch.undo()
+    assert saves[-1] == "checkpoint.npz" and not (out / "checkpoint.json").exists()
+    assert cs.runs.RunDir(out).checkpoint_meta()["stamp"] == 4
+    resumed = cs.optimize(task, "cma-es", out=out, resume=True, **kw)
+    assert resumed.column("iter_best_loss").tolist() == full.column("iter_best_loss").tolist()
+    np.testing.assert_array_equal(resumed.best_x, full.best_x)
+
+
 def test_a_checkpoint_of_older_code_resumes_the_same(tmp_path):
     """Older code kept GC-PFO's planned iterations and readings in the compiled program, so
     its checkpoints lack those leaves of the state: they come from the configuration at the
@@ -203,8 +233,10 @@ def test_a_checkpoint_of_older_code_resumes_the_same(tmp_path):
 
     newer = [f"tree.hp['{n}']" for n in ("iterations", *(name for _, _, name in SWITCHES))]
     assert all(k in z for k in newer)
-    cs.io.save_npz(out / "checkpoint.npz", **{k: v for k, v in z.items() if k not in newer})
-    assert cs.io.load_json(out / "checkpoint.json")["restart_idx"] >= 1
+    meta = json.loads(str(z.pop("_meta")))  # and it wrote two files, matched by a stamp
+    assert meta["restart_idx"] >= 1
+    cs.io.save_npz(out / "checkpoint.npz", _stamp=meta["stamp"], **{k: v for k, v in z.items() if k not in newer})
+    cs.io.save_json(out / "checkpoint.json", meta)
     resumed = cs.optimize(task, "gc-pfo", out=out, resume=True, **kw)
     assert resumed.column("iter_best_loss").tolist() == full.column("iter_best_loss").tolist()
     assert resumed.column("restart").tolist() == full.column("restart").tolist()

@@ -13,8 +13,8 @@ improved for ``patience`` (10) iterations or after ``max_restart_iterations``
 
 Checkpoints (with ``out``, through :class:`codescape.runs.RunDir`): every
 ``checkpoint_every`` iterations the loop writes ``checkpoint.npz`` (the
-algorithm state by key path, the best design) and ``checkpoint.json`` (loop
-counters, history) atomically; ``resume=True`` continues from them if the
+algorithm state by key path, the best design, and the loop counters and
+history as JSON) in one atomic write; ``resume=True`` continues from them if the
 run's record equals the stored one but for the versions. Keys derive from the
 seed and the iteration number only, so a resumed run gives the same result as
 an uninterrupted one.

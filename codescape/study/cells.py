@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import io as cio
-from ..runs import normalise
+from ..runs import RunDir, normalise
 
 __all__ = ["Cell", "Kind", "register_kind", "kinds", "execute", "load", "is_done", "cell_dir", "cell_seconds", "inputs",
            "OnDisk", "make_task", "task_of"]
@@ -369,8 +369,8 @@ def _resumed_seconds(d: Path) -> float:
     """The time an interrupted run spent up to its checkpoint (the last wall time of the history it
     resumes from; it includes the confirmations before that row), which the clock of the process
     that finishes the cell does not see."""
-    ck = d / "checkpoint.json"
-    h = cio.load_json(ck).get("history") if ck.exists() else None
+    meta = RunDir(d).checkpoint_meta()
+    h = meta.get("history") if meta else None
     return float(h[-1]["wall_time"]) if h else 0.0
 
 
