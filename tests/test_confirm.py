@@ -165,11 +165,12 @@ def test_the_box_clip_passes_the_one_sided_derivative_at_the_bounds(x64):
     x = np.random.default_rng(2).uniform(-0.5, 0.5, task.dim)
     i = 0  # the rest length of spring 0, on its upper bound
     x[i] = 1.0
-    g = np.asarray(jax.grad(task.loss)(jnp.asarray(x)))
+    g = np.asarray(jax.jit(jax.grad(task.loss))(jnp.asarray(x)))
     h = 1e-6
     xm = x.copy()
     xm[i] -= h
-    one_sided = (float(task.loss(jnp.asarray(x))) - float(task.loss(jnp.asarray(xm)))) / h
+    loss = jax.jit(task.loss)
+    one_sided = (float(loss(jnp.asarray(x))) - float(loss(jnp.asarray(xm)))) / h
     assert g[i] == pytest.approx(one_sided, rel=1e-4, abs=1e-8)
     assert abs(one_sided) > 1e-6
 

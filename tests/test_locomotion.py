@@ -229,11 +229,12 @@ def test_bad_input():
         t.batch_loss(jnp.zeros((2, 85)))
     # NaN: documented worst loss with zero gradient
     x = jnp.zeros(84).at[3].set(jnp.nan)
-    v, g = jax.value_and_grad(t.loss)(x)
+    v, g = jax.jit(jax.value_and_grad(t.loss))(x)  # compiled: the 20-step scan op by op takes 12 s
     assert float(v) == t.worst_loss and np.all(np.asarray(g) == 0)
     # out of the box: clipped
     x = jnp.full(84, 0.3).at[5].set(4.0)
-    assert float(t.loss(x)) == float(t.loss(x.at[5].set(1.0)))
+    loss = jax.jit(t.loss)
+    assert float(loss(x)) == float(loss(x.at[5].set(1.0)))
     with pytest.raises(ValueError, match="outside"):
         t.space.check(np.asarray(x))
 

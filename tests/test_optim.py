@@ -118,7 +118,7 @@ def test_every_algorithm_lowers_the_loss(algo):
     res = cs.optimize(task, algo, budget=700, seed=1, population=100, **hp)
     assert len(res.history) == 7 and res.evaluations == 700
     assert res.best_loss < res.history[0]["best_loss"]
-    assert res.best_loss == pytest.approx(float(task.loss(jnp.asarray(res.best_x, jnp.float32))), abs=1e-5)
+    assert res.best_loss == pytest.approx(float(task.batch_loss(jnp.asarray(res.best_x, jnp.float32)[None])[0]), abs=1e-5)
     assert np.all(np.abs(res.best_x) <= 1)
 
 
