@@ -176,7 +176,7 @@ def test_the_example_joins_the_committed_smoke_store_and_only_its_cells_run(tmp_
         assert EXAMPLE in b["improvement"] and EXAMPLE in b["added_margin"] and EXAMPLE in b["ranking"]
     assert s["added_algorithms"] == [EXAMPLE]
     md = markdown(render(s))
-    assert "Every algorithm in the study, ranked" in md and "added (not the paper's)" in md
+    assert "Every algorithm in the study, ranked" in md and "added, not the paper's" in md
     assert (copy / "study.json").read_text().count("random_search") == 1  # the store keeps it in its study
     again = reproduce("smoke", tmp_path / "again", results=copy, progress=False, report=False)  # no --algorithm
     assert sorted(again["cells"]) == sorted(r["cells"])  # the store holds its cells: nothing runs, nothing is lost

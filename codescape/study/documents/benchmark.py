@@ -74,8 +74,14 @@ def headline(doc: Doc, s: dict, sc: Scale):
 def origin(algo: str, s: dict) -> str:
     """Whose algorithm: the paper's, codescape's own variant, or one added to this study."""
     if algo in s.get("added_algorithms", []):
-        return "added (not the paper's)"
-    return "codescape (not the paper's)" if algo in VARIANTS else "the paper's"
+        return "added, not the paper's"
+    return "codescape's, not the paper's" if algo in VARIANTS else "the paper's"
+
+
+def marked_label(algo: str, s: dict) -> str:
+    """The algorithm's name with whose it is, where it is not the paper's."""
+    whose = origin(algo, s)
+    return label(algo) if whose == "the paper's" else f"{label(algo).removesuffix(' (codescape)')} ({whose})"
 
 
 def ranking(doc: Doc, s: dict):
@@ -88,7 +94,7 @@ def ranking(doc: Doc, s: dict):
                          pct(over["margin"][a]) if over else "—"])
         if b["winner"]:
             w = b["winner"]
-            wins.append(f"{t}: {label(w)}" + (f" ({origin(w, s)})" if w in s.get("added_algorithms", []) else ""))
+            wins.append(f"{t}: {marked_label(w, s)}")
     if not rows:
         return
     doc.h(3, "Every algorithm in the study, ranked")
@@ -105,8 +111,7 @@ def _full_table(s: dict) -> list[list]:
         for algo, r in b["rows"].items():
             best = b["selection"][algo]
             frozen = f"{r['frozen'][0]} of {r['frozen'][1]}" if r["frozen"] else "—"
-            name = label(algo) + ("" if origin(algo, s) == "the paper's" else f" ({origin(algo, s)})")
-            rows.append([t, name, json.dumps(best["hparams"]) + (" (edge of the grid)" if r["edge"] else ""),
+            rows.append([t, marked_label(algo, s), json.dumps(best["hparams"]) + (" (edge of the grid)" if r["edge"] else ""),
                          best["population"], f"{best['mean']:.4g} ± {best['std']:.2g}", r["found_mean"],
                          pct(b["improvement"][algo]), frozen, marked(counts.get(t, {}).get(algo))])
     return rows
