@@ -30,7 +30,8 @@ __all__ = ["run_study", "InProcess", "Progress"]
 
 
 class Progress:
-    """``cells done / running / left`` and an ETA on stderr.
+    """``cells done / running / left`` and an ETA on stderr, each time a cell starts or ends
+    (``running``: submitted and not finished; an executor may queue more than it runs at once).
 
     The ETA divides each cell's remaining cost (:meth:`Cell.cost`) by the rate
     measured on the finished cells of its task and kind (seconds per cost unit
@@ -146,6 +147,7 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
                 sys.stderr.write(f"[study {stage}] FAILED {c.id}: {fail['error']}\n")
         if c.id in running:
             running.remove(c.id)
+        progress.show(stage, len(records), running, left)  # the line stays current when nothing more starts
     running.clear()
     progress.show(stage, len(records), running, [])
     return records
