@@ -119,9 +119,16 @@ def test_a_raising_cell_is_retried_then_recorded_while_the_rest_finish(cluster, 
 
 
 def _kill_first_running_cell(flag: dict, stop: threading.Event):
+    """SIGKILL the first worker of this test's cluster (a descendant of this process: another Ray
+    on the machine, a user's study beside the tests, is never touched) that runs a cell."""
+    me = psutil.Process()
     while not stop.is_set():
-        for p in psutil.process_iter(["cmdline"]):
-            if "ray::_worker_entry" in " ".join(p.info["cmdline"] or []):
+        for p in me.children(recursive=True):
+            try:
+                cmd = " ".join(p.cmdline())
+            except psutil.Error:  # gone meanwhile
+                continue
+            if "ray::_worker_entry" in cmd:
                 p.send_signal(signal.SIGKILL)
                 flag["killed"] = p.pid
                 return
