@@ -336,6 +336,13 @@ def test_a_failing_cell_is_recorded_and_the_rest_finish(tmp_path):
     assert {json.loads(json.dumps(v["spec"]))["algo"] for v in r["failed"].values()} == {"gc-pfo", "pfo", *pl.VARIANTS}
     assert any(rec["spec"]["algo"] == "cma-es" for rec in r["cells"].values())
     assert json.loads((tmp_path / "failed.json").read_text()).keys() == r["failed"].keys()
+    # a failure recorded for a cell that has finished since (rerun, or imported from a store) is dropped
+    ok = next(k for k, rec in r["cells"].items() if rec["spec"]["algo"] == "cma-es")
+    stale = {**r["failed"], ok: {**next(iter(r["failed"].values())), "id": ok}}
+    (tmp_path / "failed.json").write_text(json.dumps(stale))
+    again = run_study(bad, tmp_path, only=["locomotion_84", "benchmark"], progress=False)
+    assert again["failed"].keys() == r["failed"].keys() and ok in again["cells"]
+    assert json.loads((tmp_path / "failed.json").read_text()).keys() == r["failed"].keys()
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

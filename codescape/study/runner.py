@@ -196,6 +196,7 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
         return _run_stage(root, name, cells, executor, prog, failed, budget, pack, on_done)
 
     done = OnDisk(root)
+    failed = {k: v for k, v in failed.items() if k not in done}  # a failure since rerun (or imported) is history
     r1 = stage("1/3", pl.stage1(sc, parts, tasks))
     bench_tasks = pl.benchmark_tasks(sc, parts, tasks)
     while True:  # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
