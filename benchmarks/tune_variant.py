@@ -5,7 +5,8 @@ populations (``codescape.study.scales.LAPTOP``; ``--budget`` overrides B), and e
 loss is its best design's float64 loss (``task.confirm``). Runs are appended to a JSON
 lines file as they finish (one line per run, the file rewritten atomically), so a
 killed or interrupted sweep resumes where it stopped, and several sweeps (say one per task)
-can share one file; commit the file to share it.
+can share one file; commit the file to share it. Each run also checkpoints in its own directory
+(``--runs``, default ``runs/tune_variant``), so a run stopped mid-way resumes on the same machine.
 
 ``--phase tune`` runs the candidates (``CANDIDATES``, or ``--only NAME ...``) on the
 tuning seeds 0-4. ``--phase held-out`` runs the frozen preset (``--preset``), literal GC-PFO and every
@@ -261,14 +262,20 @@ def _task(task_name: str, settings: dict | None = None):
     return _TASKS[key]
 
 
-def run_one(task_name: str, algo: str, opts: dict, seed: int, budget: int, settings: dict | None = None) -> dict:
+def run_one(task_name: str, algo: str, opts: dict, seed: int, budget: int, settings: dict | None = None,
+            run_dir: Path | None = None) -> dict:
+    """One run's record. With ``run_dir`` the run checkpoints there (``codescape.optimize``'s ``out``)
+    and a run stopped mid-way resumes from it, to the same result; ``resumed`` then says that its
+    ``seconds`` are this process's only."""
     task = _task(task_name, settings)
     opts = dict(opts)
     pop = opts.pop("population", LAPTOP.population[task_name])
     if algo in ("gc-pfo", "pfo", *VARIANTS, *PRESETS):  # the GC-PFO family at the laptop benchmark's settings
         opts = {**GC, **opts}
+    resumed = run_dir is not None and any(Path(run_dir).glob("checkpoint*"))
     t0 = time.time()
-    res = cs.optimize(task, algo, budget=budget, seed=seed, population=pop, **opts)
+    res = cs.optimize(task, algo, budget=budget, seed=seed, population=pop, out=run_dir, resume=run_dir is not None,
+                      **opts)
     x = np.asarray(res.best_x, float)
     loss = float(task.confirm(x[None])[0])
     seconds = round(time.time() - t0, 1)
@@ -276,7 +283,8 @@ def run_one(task_name: str, algo: str, opts: dict, seed: int, budget: int, setti
     diag = {c: float(np.mean(v[np.isfinite(v)])) for c, v in cols.items() if np.isfinite(v).any()}
     out = {"task": task_name, "algo": algo, "options": opts, "population": pop, "seed": seed, "budget": budget,
            "loss": loss, "found": float(res.best_loss), "seconds": seconds,
-           "frozen_region_iterations": list(res.frozen_region_iterations), "diagnostics": diag, "best_x": x.tolist()}
+           "frozen_region_iterations": list(res.frozen_region_iterations), "diagnostics": diag, "best_x": x.tolist(),
+           **({"resumed": True} if resumed else {})}
     if task_name in tasks.refinable():  # does the design exploit the time step? its float64 loss at dt / 4
         fine = _task(task_name, tasks.refined(task_name, DT_FACTOR, **(LAPTOP.tasks[task_name] if settings is None
                                                                        else settings)))
@@ -414,6 +422,9 @@ def main():
                     help="the laptop study's L_init and selections the variant's runs are made against (pinned at "
                          "ad77616; a later laptop study does not move them)")
     ap.add_argument("--out", default=None, help="JSON lines file (default docs/results/variant/<phase>.jsonl)")
+    ap.add_argument("--runs", default="runs/tune_variant",
+                    help="where each run checkpoints (DIR/<phase>/<task>/<name>/s<seed>-B<budget>), so that a run "
+                         "stopped mid-way resumes there; 'none' for no checkpoints")
     ap.add_argument("--table", action="store_true", help="print the table of what is there; run nothing")
     a = ap.parse_args()
     tuned = json.loads(Path(a.tuned).read_text())
@@ -425,6 +436,10 @@ def main():
     if a.phase in ("held-out", "horizon") and set(seeds) & set(TUNING_SEEDS):
         raise SystemExit(f"held-out seeds must not include the tuning seeds {TUNING_SEEDS}; got {seeds}")
     out = Path(a.out or f"docs/results/variant/{a.phase}.jsonl")
+
+    def run_dir(task: str, name: str, seed: int, B: int) -> Path | None:
+        return None if a.runs == "none" else Path(a.runs) / a.phase / task / name / f"s{seed}-B{B}"
+
     records = read(out)
     done = {(r["task"], r["name"], r["seed"], r["budget"]) for r in records}
     print(f"# {platform.processor() or platform.machine()}, codescape {cs.__version__}; {len(records)} runs in {out}")
@@ -441,7 +456,8 @@ def main():
                     algo, opts = configs[name]
                     if (HORIZON["task"], name, seed, B) in done:
                         continue
-                    rec = {"name": name, **run_one(HORIZON["task"], algo, opts, seed, B, HORIZON["settings"]),
+                    rec = {"name": name, **run_one(HORIZON["task"], algo, opts, seed, B, HORIZON["settings"],
+                                                    run_dir(HORIZON["task"], name, seed, B)),
                            "settings": HORIZON["settings"]}
                     records = append(out, rec)
                     print(f"{HORIZON['task']} (paper horizon) {name} seed {seed} B {B}: {rec['loss']:+.4f} "
@@ -461,7 +477,7 @@ def main():
                     algo, opts = configs[name]
                     if (task, name, seed, B) in done:
                         continue
-                    rec = {"name": name, **run_one(task, algo, opts, seed, B)}
+                    rec = {"name": name, **run_one(task, algo, opts, seed, B, run_dir=run_dir(task, name, seed, B))}
                     records = append(out, rec)
                     print(f"{task} {name} seed {seed} B {B}: {rec['loss']:+.4f} ({rec['seconds']} s)", flush=True)
     table(records, tuned, a.phase)
