@@ -62,6 +62,7 @@ import numpy as np
 import codescape as cs
 from codescape import io as cio
 from codescape import tasks
+from codescape.runs import RunDir
 from codescape.study.plan import VARIANTS
 from codescape.study.scales import LAPTOP, TASKS
 from codescape.study.summary.landscape import WHY
@@ -272,7 +273,7 @@ def run_one(task_name: str, algo: str, opts: dict, seed: int, budget: int, setti
     pop = opts.pop("population", LAPTOP.population[task_name])
     if algo in ("gc-pfo", "pfo", *VARIANTS, *PRESETS):  # the GC-PFO family at the laptop benchmark's settings
         opts = {**GC, **opts}
-    resumed = run_dir is not None and any(Path(run_dir).glob("checkpoint*"))
+    resumed = run_dir is not None and RunDir(run_dir).has_checkpoint()
     t0 = time.time()
     res = cs.optimize(task, algo, budget=budget, seed=seed, population=pop, out=run_dir, resume=run_dir is not None,
                       **opts)
