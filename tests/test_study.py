@@ -372,7 +372,9 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
                     "GC-PFO+ (codescape)'s own ablation", "GC-PFO w/o P2, k from P", "Sample efficiency", "Exploration",
                     "Ablation", "Landscape structure", "Time-step check",
                     "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration",
-                    "Every algorithm in the study, ranked", "Reproducibility: every reported loss"):
+                    "Every algorithm in the study, ranked", "Reproducibility: every reported loss",
+                    "codescape's variants on held-out seeds", "The aim for GC-PFO++ (codescape) to replace",
+                    "Why, from the run diagnostics"):
         assert heading in md, heading
     s = json.loads((out / "summary.json").read_text())
     assert set(s["benchmark"]) == {"locomotion_84", "manipulation_216"}
@@ -494,3 +496,29 @@ def test_held_out_sets_every_tuned_baseline_beside_the_laptop_ones_without_movin
     assert e["margin"] == pytest.approx((3.0 - 4.0) / 4.0)
     (pp,) = held_out(recs, {"locomotion_84": -0.2}, preset="gc-pfo++")
     assert pp["seeds"] == [100] and pp["every"]["margin"] == pytest.approx((5.0 - 4.0) / 4.0)
+
+
+def test_held_out_verdict_holds_every_margin_to_the_aim_and_the_rows_carry_the_runs_diagnostics():
+    from codescape.study.variant import AIM, held_out, verdict
+
+    def rec(name, task, seed, loss, **diag):
+        return {"task": task, "budget": 1000, "name": name, "seed": seed, "loss": loss, "diagnostics": diag}
+
+    # improvements over L_init -0.2: preset 3.0 and 1.0, adam 2.0 on both tasks; gc-pfo@x a tuned baseline of
+    # another study, stronger on task b only
+    recs = [rec("gc-pfo+", "a", s, -0.8, step_rms=2.0 + s - 100, ed=1.5) for s in (100, 101)]
+    recs += [rec("gc-pfo+", "b", 100, -0.4, step_rms=1.0), rec("gc-pfo", "a", 100, -0.5, step_rms=30.0),
+             rec("gc-pfo", "a", 101, -0.5), rec("adam", "a", 100, -0.6), rec("adam", "a", 101, -0.6),
+             rec("adam", "b", 100, -0.6), rec("sgd@x", "b", 100, -1.0)]
+    rows = held_out(recs, {"a": -0.2, "b": -0.2})
+    a, b = rows
+    assert a["diagnostics"] == {"gc-pfo+": {"ed": 1.5, "step_rms": 2.5}}  # literal GC-PFO's seed 101 has none
+    assert b["diagnostics"] == {"gc-pfo+": {"step_rms": 1.0}}
+    (v,) = verdict(rows)
+    assert v["preset"] == "gc-pfo+" and v["rows"] == 2 and v["aim"] == AIM
+    lap, every = (a["margin"], b["margin"]), (a["margin"], b["every"]["margin"])
+    assert lap == pytest.approx((0.5, -0.5)) and every == pytest.approx((0.5, -0.75))
+    assert v["laptop"] == {"mean": pytest.approx(0.0), "positive": 1, "met": False}
+    assert v["every"] == {"mean": pytest.approx(-0.125), "positive": 1, "met": False}
+    (w,) = verdict([a])  # every margin positive and the mean above the aim
+    assert w["every"]["met"] and w["laptop"]["met"]

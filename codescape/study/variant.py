@@ -15,7 +15,7 @@ import numpy as np
 
 from . import definitions as sm
 
-__all__ = ["BASELINES", "PRESETS", "AT_PAPER", "is_baseline", "held_out"]
+__all__ = ["BASELINES", "PRESETS", "AT_PAPER", "AIM", "is_baseline", "held_out", "verdict"]
 
 #: the baselines the variants were first held against: the laptop benchmark's tuned settings, PFO
 #: under both loss scalings among them (the row's ``best`` / ``margin``; ``missing`` lists these)
@@ -24,6 +24,9 @@ BASELINES = ("sgd", "adam", "cma-es", "ga", "pfo", "pfo-std")
 PRESETS = ("gc-pfo+", "gc-pfo++")
 #: the suffix of a baseline run at the paper-locomotion study's selection (``cma-es@paper-locomotion``)
 AT_PAPER = "@paper-locomotion"
+#: what a preset must reach on the held-out seeds to replace literal GC-PFO as the default: a positive
+#: margin over the best tuned baseline on every task and budget, and this much or more on their mean
+AIM = 0.20
 
 
 def is_baseline(name: str) -> bool:
@@ -43,7 +46,20 @@ def _compare(rs: list[dict], L0: float, preset: str, base: list[str]) -> dict | 
     best = max(base, key=lambda n: imp[n])
     return {"seeds": seeds, "loss": L[preset], "improvement": imp[preset], "best": best, "best_loss": L[best],
             "best_improvement": imp[best], "margin": sm.margin(imp[preset], imp[best]),
-            "over_literal": sm.margin(imp[preset], imp["gc-pfo"]) if "gc-pfo" in imp else None}
+            "over_literal": sm.margin(imp[preset], imp["gc-pfo"]) if "gc-pfo" in imp else None,
+            "diagnostics": _diagnostics(rs, [preset, "gc-pfo"], seeds)}
+
+
+def _diagnostics(rs: list[dict], names: list[str], seeds: list[int]) -> dict:
+    """name -> each run diagnostic (a run's mean over its iterations) averaged over ``seeds``, for the
+    names whose runs on those seeds all carry diagnostics (GC-PFO's family)."""
+    out = {}
+    for n in names:
+        ds = [r.get("diagnostics") or {} for r in rs if r["name"] == n and r["seed"] in seeds]
+        keys = sorted(set.intersection(*(set(d) for d in ds))) if ds else []
+        if keys:
+            out[n] = {k: float(np.mean([d[k] for d in ds])) for k in keys}
+    return out
 
 
 def held_out(records: list[dict], l_init: dict, preset: str = "gc-pfo+") -> list[dict]:
@@ -70,4 +86,20 @@ def held_out(records: list[dict], l_init: dict, preset: str = "gc-pfo+") -> list
         if set(every) != set(base) and (e := _compare(rs, l_init[task], preset, every)) is not None:
             row["every"] = {**e, "baselines": every}
         out.append(row)
+    return out
+
+
+def verdict(rows: list[dict]) -> list[dict]:
+    """Per preset of the :func:`held_out` rows: its margins against :data:`AIM`, over the best
+    laptop-tuned baseline and over every tuned baseline (``every``, where more have run): the
+    mean, how many of the rows are positive, and whether the aim is met (every row positive and
+    the mean at least ``AIM``)."""
+    out = []
+    for preset in dict.fromkeys(r["preset"] for r in rows):
+        rs = [r for r in rows if r["preset"] == preset]
+        v = {"preset": preset, "aim": AIM, "rows": len(rs)}
+        for key, ms in (("laptop", [r["margin"] for r in rs]), ("every", [r.get("every", r)["margin"] for r in rs])):
+            mean = float(np.mean(ms))
+            v[key] = {"mean": mean, "positive": int(sum(m > 0 for m in ms)), "met": all(m > 0 for m in ms) and mean >= AIM}
+        out.append(v)
     return out

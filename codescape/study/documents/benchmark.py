@@ -156,6 +156,31 @@ def _held_out(doc: Doc, s: dict):
               [[r["task"], f"{r['budget']:,}", label(r["preset"]), f"{r['loss']:.4g}",
                 f"{label(r['best'])} {r['best_loss']:.4g}", pct(r["margin"]), pct(r["over_literal"]),
                 ", ".join(map(str, r["seeds"])), ", ".join(r["missing"]) or "—", every(r)] for r in rows])
+    for v in s.get("held_out_verdict", []):
+        lap, ev = v["laptop"], v["every"]
+        met = "met" if ev["met"] else f"not met: the mean is {100 * (v['aim'] - ev['mean']):.1f} points short of it" \
+            if ev["mean"] < v["aim"] else "not met: a margin is negative"
+        doc.p(f"The aim for {label(v['preset'])} to replace literal GC-PFO as the default: a positive margin over every "
+              f"tuned baseline on every task and budget, and {pct(v['aim'])} or more on their mean. Over every tuned "
+              f"baseline its mean is {pct(ev['mean'])}, positive on {ev['positive']} of {v['rows']} ({pct(lap['mean'])} "
+              f"and {lap['positive']} of {v['rows']} over the laptop-tuned ones). The aim is {met}.")
+    _held_out_diagnostics(doc, rows)
+
+
+def _held_out_diagnostics(doc: Doc, rows: list[dict]):
+    cols = ("step_rms", "on_bounds", "diverged", "ed", "survivors")
+    # literal GC-PFO's runs appear once per comparison's seeds, not once per preset
+    out = {(r["task"], r["budget"], n, tuple(r["seeds"])): d for r in rows for n, d in r.get("diagnostics", {}).items()}
+    if not out:
+        return
+    doc.p("Why, from the run diagnostics: each variant's and literal GC-PFO's runs on the seeds of its comparison, each "
+          "diagnostic a run's mean over its iterations, averaged over the seeds (read them as in \"Why the literal "
+          "algorithm loses here\": a step longer than the box's half-width puts coordinates on the bounds; an ED of C "
+          "near 1 is a rank-one C).")
+    doc.table(["task", "B", "algorithm", "RMS step (box units)", "on the bounds", "diverged", "ED of C",
+               "distinct survivors", "seeds"],
+              [[t, f"{B:,}", label(n), *(f"{d[c]:.3g}" if c in d else "—" for c in cols), ", ".join(map(str, seeds))]
+               for (t, B, n, seeds), d in sorted(out.items())])
 
 
 def comparison(doc: Doc, s: dict, sc: Scale):

@@ -166,4 +166,4 @@ def held_out(ctx: Context) -> dict:
         return {}
     L0 = {t: b["L_init"] for t, b in ref.laptop_summary["benchmark"].items()}
     rows = [r for preset in variant.PRESETS for r in variant.held_out(ref.held_out, L0, preset)]
-    return {"held_out": rows} if rows else {}
+    return {"held_out": rows, "held_out_verdict": variant.verdict(rows)} if rows else {}
