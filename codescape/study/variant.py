@@ -66,7 +66,8 @@ def held_out(records: list[dict], l_init: dict, preset: str = "gc-pfo+") -> list
     """Per ``(task, budget)`` with the preset and at least one baseline: the preset's and the best
     laptop-tuned baseline's (``BASELINES``) mean confirmed loss and improvement over
     ``l_init[task]``, the preset's margin over that baseline and over literal GC-PFO
-    (``(imp - imp_other) / |imp_other|``), on the seeds every one of them has run; and under
+    (``(imp - imp_other) / |imp_other|``), on the seeds every one of them has run, with the preset's
+    and literal GC-PFO's run diagnostics on those seeds (``diagnostics``); and under
     ``every``, the same against every tuned baseline run there (:func:`is_baseline`: the
     paper-locomotion selections and the peers too), on the seeds all of those have run."""
     out = []
