@@ -7,6 +7,7 @@ import json
 
 from ..names import label
 from ..scales import Scale
+from ..summary.landscape import WHY
 from ..tuning import VARIANTS
 from .doc import Doc, pct
 
@@ -177,8 +178,7 @@ def _held_out_diagnostics(doc: Doc, rows: list[dict]):
           "diagnostic a run's mean over its iterations, averaged over the seeds (read them as in \"Why the literal "
           "algorithm loses here\": a step longer than the box's half-width puts coordinates on the bounds; an ED of C "
           "near 1 is a rank-one C).")
-    doc.table(["task", "B", "algorithm", "RMS step (box units)", "on the bounds", "diverged", "ED of C",
-               "distinct survivors", "seeds"],
+    doc.table(["task", "B", "algorithm", *(WHY[c] for c in cols), "seeds"],
               [[t, f"{B:,}", label(n), *(f"{d[c]:.3g}" if c in d else "—" for c in cols), ", ".join(map(str, seeds))]
                for (t, B, n, seeds), d in sorted(out.items())])
 
