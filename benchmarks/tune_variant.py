@@ -68,7 +68,7 @@ from codescape.study.scales import LAPTOP, TASKS
 from codescape.study.summary.landscape import WHY
 from codescape.study.definitions import improvement, margin
 from codescape.study.cells import init_designs
-from codescape.study.variant import AT_PAPER, PRESETS, held_out, is_baseline
+from codescape.study.variant import AT_PAPER, PRESETS, held_out, horizon, is_baseline
 from codescape.tasks.locomotion import ROBOT_INFO
 
 TUNING_SEEDS = (0, 1, 2, 3, 4)
@@ -225,21 +225,18 @@ def horizon_init(out: Path) -> float:
 
 
 def horizon_table(records: list[dict]):
-    L0 = next((r["loss"] for r in records if r["name"] == "L_init"), None)
-    runs = [r for r in records if r["name"] != "L_init"]
-    for B in sorted({r["budget"] for r in runs}) if L0 is not None else ():
-        rs = [r for r in runs if r["budget"] == B]
-        names = sorted({r["name"] for r in rs})
-        seeds = sorted(set.intersection(*({r["seed"] for r in rs if r["name"] == n} for n in names)))
-        print(f"\n{HORIZON['task']} at the paper's horizon (L_init {L0:.4f}; B {B}, population {HORIZON['population']}; "
-              f"float64 confirmed best losses, on the seeds every configuration has run: {seeds})")
-        imp = {n: float(np.mean(improvement(L0, [r["loss"] for r in rs if r["name"] == n and r["seed"] in seeds])))
-               for n in names} if seeds else {}
-        for n in sorted(imp, key=lambda n: -imp[n]):
-            L = np.array([r["loss"] for r in rs if r["name"] == n and r["seed"] in seeds])
-            others = [imp[m] for m in imp if m != n]
-            print(f"  {n:16s} {L.mean():.4f} ({L.std():.3f})  imp {imp[n]:+.3f}  margin over the best other "
-                  f"{margin(imp[n], max(others)) if others else float('nan'):+7.1%}")
+    """The check as the report reads it (``study.variant.horizon``): each configuration per seed, then
+    each preset's and literal GC-PFO's margin over the best baseline on the seeds all have run."""
+    h = horizon(records)
+    if h is None:
+        return
+    print(f"\n{h['task']} at the paper's horizon (L_init {h['L_init']:.4f}; B {h['budget']}, population "
+          f"{h['population']}; {h['runs']} runs): float64 confirmed best loss (share of the design on the bounds)")
+    for r in h["rows"]:
+        cells = {s: f"{L:+.4f} ({b:.0%})" for s, L, b in zip(r["seeds"], r["loss"], r["on_bounds"])}
+        print(f"  {r['name']:16s} " + "  ".join(f"{cells.get(s, ''):>15s}" for s in h["seeds"]) + f"  mean {r['mean']:+.4f}")
+    for n, c in h["compared"].items():
+        print(f"  {n}: {c['loss']:+.4f} vs {c['best']} {c['best_loss']:+.4f}: margin {c['margin']:+7.1%}  seeds {c['seeds']}")
 
 
 def held_out_configs(task: str, laptop: dict, preset: str) -> dict:

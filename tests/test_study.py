@@ -374,7 +374,7 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
                     "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration",
                     "Every algorithm in the study, ranked", "Reproducibility: every reported loss",
                     "codescape's variants on held-out seeds", "The aim for GC-PFO++ (codescape) to replace",
-                    "Why, from the run diagnostics"):
+                    "Why, from the run diagnostics", "The variants at the paper's horizon (manipulation_216)"):
         assert heading in md, heading
     s = json.loads((out / "summary.json").read_text())
     assert set(s["benchmark"]) == {"locomotion_84", "manipulation_216"}
@@ -522,3 +522,34 @@ def test_held_out_verdict_holds_every_margin_to_the_aim_and_the_rows_carry_the_r
     assert v["every"] == {"mean": pytest.approx(-0.125), "positive": 1, "met": False}
     (w,) = verdict([a])  # every margin positive and the mean above the aim
     assert w["every"]["met"] and w["laptop"]["met"]
+
+
+def test_horizon_reads_each_configuration_per_seed_and_compares_on_the_seeds_all_have_run():
+    from codescape.study.variant import horizon
+
+    def rec(name, seed, loss, x, algo=None, **options):
+        return {"name": name, "algo": algo or name, "options": options, "task": "t", "seed": seed, "budget": 100,
+                "population": 10, "loss": loss, "best_x": x}
+
+    assert horizon([]) is None and horizon([rec("adam", 100, 0.0, [0.0])]) is None  # no L_init line
+    init = {"name": "L_init", "task": "t", "seed": 0, "budget": 0, "settings": {}, "loss": 2.0}
+    recs = [init, rec("cma-es", 100, 1.0, [1.0, 0.0]), rec("cma-es", 101, 0.5, [0.0, 0.0]),
+            rec("adam-lr0.1", 101, 0.6, [-1.0, -1.0], "adam", learning_rate=0.1),
+            rec("gc-pfo++", 100, 0.2, [0.5, 1.0]), rec("gc-pfo++", 101, 0.4, [0.5, 1.0]),
+            rec("adam-lr0.1", 100, 0.8, [-1.0, 0.3], "adam", learning_rate=0.1), rec("gc-pfo", 100, 0.0, [0.0, 0.0])]
+    h = horizon(recs)
+    assert (h["task"], h["L_init"], h["budget"], h["population"], h["runs"]) == ("t", 2.0, 100, 10, 7)
+    assert h["seeds"] == [100, 101]
+    assert [r["name"] for r in h["rows"]] == ["gc-pfo", "gc-pfo++", "adam-lr0.1", "cma-es"]  # literal, presets, baselines
+    ad = h["rows"][2]
+    assert ad["seeds"] == [100, 101] and ad["loss"] == [0.8, 0.6] and ad["on_bounds"] == [0.5, 1.0]
+    assert ad["options"] == {"learning_rate": 0.1} and ad["mean"] == pytest.approx(0.7)
+    assert ad["improvement"] == pytest.approx(((2.0 - 0.8) / 2.0 + (2.0 - 0.6) / 2.0) / 2)
+    # the preset against the best baseline on seed 100, the only seed literal GC-PFO has run:
+    # improvements 0.9 (preset), 1.0 (literal), 0.6 (adam), 0.5 (cma-es)
+    pp, lit = h["compared"]["gc-pfo++"], h["compared"]["gc-pfo"]
+    assert pp["seeds"] == [100] and pp["best"] == "adam-lr0.1" and pp["margin"] == pytest.approx((0.9 - 0.6) / 0.6)
+    assert pp["over_literal"] == pytest.approx((0.9 - 1.0) / 1.0)
+    assert lit["seeds"] == [100] and lit["over_literal"] is None and lit["margin"] == pytest.approx((1.0 - 0.6) / 0.6)
+    with pytest.raises(ValueError, match="one budget"):
+        horizon([*recs, {**recs[1], "budget": 200}])

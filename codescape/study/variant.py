@@ -6,7 +6,9 @@ baseline at the laptop benchmark's tuned settings, PFO under both loss scalings,
 100-104 that no choice saw; on the locomotion tasks also every baseline at the paper-locomotion
 study's selection (``cma-es@paper-locomotion``), the peers among them. :func:`held_out` reads
 them off per task and budget, on the seeds every configuration compared has finished (so a
-sweep in progress compares like with like).
+sweep in progress compares like with like). :func:`horizon` reads the horizon check
+(``--phase horizon``, ``docs/results/variant/horizon.jsonl``): Manipulation_216 at the paper's
+horizon and environments.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 
 from . import definitions as sm
 
-__all__ = ["BASELINES", "PRESETS", "AT_PAPER", "AIM", "is_baseline", "held_out", "verdict"]
+__all__ = ["BASELINES", "PRESETS", "AT_PAPER", "AIM", "is_baseline", "held_out", "verdict", "horizon"]
 
 #: the baselines the variants were first held against: the laptop benchmark's tuned settings, PFO
 #: under both loss scalings among them (the row's ``best`` / ``margin``; ``missing`` lists these)
@@ -37,7 +39,8 @@ def is_baseline(name: str) -> bool:
 
 def _compare(rs: list[dict], L0: float, preset: str, base: list[str]) -> dict | None:
     """The preset against the best of ``base`` (and literal GC-PFO) on the seeds all of them have run."""
-    names = [preset, *(["gc-pfo"] if any(r["name"] == "gc-pfo" for r in rs) else []), *base]
+    lit = preset != "gc-pfo" and any(r["name"] == "gc-pfo" for r in rs)
+    names = [preset, *(["gc-pfo"] if lit else []), *base]
     seeds = sorted(set.intersection(*({r["seed"] for r in rs if r["name"] == n} for n in names)))
     if not seeds:
         return None
@@ -46,8 +49,7 @@ def _compare(rs: list[dict], L0: float, preset: str, base: list[str]) -> dict | 
     best = max(base, key=lambda n: imp[n])
     return {"seeds": seeds, "loss": L[preset], "improvement": imp[preset], "best": best, "best_loss": L[best],
             "best_improvement": imp[best], "margin": sm.margin(imp[preset], imp[best]),
-            "over_literal": sm.margin(imp[preset], imp["gc-pfo"]) if "gc-pfo" in imp else None,
-            "diagnostics": _diagnostics(rs, [preset, "gc-pfo"], seeds)}
+            "over_literal": sm.margin(imp[preset], imp["gc-pfo"]) if lit else None}
 
 
 def _diagnostics(rs: list[dict], names: list[str], seeds: list[int]) -> dict:
@@ -82,7 +84,8 @@ def held_out(records: list[dict], l_init: dict, preset: str = "gc-pfo+") -> list
         row = _compare(rs, l_init[task], preset, base)
         if row is None:
             continue
-        row = {"task": task, "budget": B, "preset": preset, **row, "missing": [n for n in BASELINES if n not in names]}
+        row = {"task": task, "budget": B, "preset": preset, **row, "missing": [n for n in BASELINES if n not in names],
+               "diagnostics": _diagnostics(rs, [preset, "gc-pfo"], row["seeds"])}
         every = [n for n in names if is_baseline(n)]
         if set(every) != set(base) and (e := _compare(rs, l_init[task], preset, every)) is not None:
             row["every"] = {**e, "baselines": every}
@@ -104,3 +107,38 @@ def verdict(rows: list[dict]) -> list[dict]:
             v[key] = {"mean": mean, "positive": int(sum(m > 0 for m in ms)), "met": all(m > 0 for m in ms) and mean >= AIM}
         out.append(v)
     return out
+
+
+def horizon(records: list[dict]) -> dict | None:
+    """The horizon check's runs (``docs/results/variant/horizon.jsonl``: an ``L_init`` line, then
+    one line per run) per configuration and seed: the confirmed loss and the share of the best
+    design's coordinates on the box bounds (``|x| >= 1``); and on the seeds every configuration has
+    run, each preset's and literal GC-PFO's margin over the best of the others (:func:`_compare`).
+    ``runs`` counts the runs made; a seed a configuration has not run is absent from its ``seeds``.
+    The check runs one budget and population; records of several are refused."""
+    init = next((r for r in records if r["name"] == "L_init"), None)
+    runs = [r for r in records if r["name"] != "L_init"]
+    if init is None or not runs:
+        return None
+    sizes = sorted({(r["budget"], r.get("population")) for r in runs})
+    if len(sizes) > 1:
+        raise ValueError(f"the horizon check runs one budget and population; these records hold {sizes}")
+    L0 = float(init["loss"])
+    order = lambda r: (r["name"] != "gc-pfo", r["name"] not in PRESETS, r.get("algo", ""),  # noqa: E731
+                       sorted((r.get("options") or {}).items()))
+    rows = []
+    for n in dict.fromkeys(r["name"] for r in sorted(runs, key=order)):
+        rs = sorted((r for r in runs if r["name"] == n), key=lambda r: r["seed"])
+        loss = [float(r["loss"]) for r in rs]
+        rows.append({"name": n, "algo": rs[0].get("algo", n), "options": rs[0].get("options", {}),
+                     "seeds": [r["seed"] for r in rs], "loss": loss,
+                     "on_bounds": [float(np.mean(np.abs(np.asarray(r["best_x"])) >= 1 - 1e-6)) if "best_x" in r
+                                   else None for r in rs],
+                     "mean": float(np.mean(loss)), "improvement": float(np.mean(sm.improvement(L0, np.asarray(loss))))})
+    names = [r["name"] for r in rows]
+    base = [n for n in names if is_baseline(n)]
+    compared = {n: c for n in names if not is_baseline(n) and base
+                and (c := _compare(runs, L0, n, base)) is not None}
+    return {"task": init["task"], "L_init": L0, "settings": init.get("settings", {}),
+            "budget": sizes[0][0], "population": sizes[0][1],
+            "seeds": sorted({r["seed"] for r in runs}), "runs": len(runs), "rows": rows, "compared": compared}

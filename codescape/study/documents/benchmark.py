@@ -183,6 +183,42 @@ def _held_out_diagnostics(doc: Doc, rows: list[dict]):
                for (t, B, n, seeds), d in sorted(out.items())])
 
 
+def _horizon(doc: Doc, s: dict):
+    h = s.get("horizon")
+    if not h:
+        return
+    seeds, rows = h["seeds"], h["rows"]
+    planned = len(rows) * len(seeds)
+    doc.h(3, f"The variants at the paper's horizon ({h['task']})")
+    doc.p(f"benchmarks/tune_variant.py --phase horizon (docs/results/variant/horizon.jsonl): {h['task']} at the "
+          f"task's own horizon and environments (the paper's{'' if not h['settings'] else '; task settings ' + json.dumps(h['settings'])}), where the "
+          f"study's scales shorten them: B = {h['budget']:,}, population {h['population']}, held-out seeds "
+          f"{', '.join(map(str, seeds))}; L_init {h['L_init']:.4g} over the designs every algorithm starts from. "
+          "Each cell is a run's float64-confirmed best loss and, in brackets, the share of its design's coordinates "
+          "on the box bounds. " + (f"All {h['runs']} runs are in." if h["runs"] == planned else
+                                   f"{h['runs']} of the {planned} runs are in; an empty cell is a run not made yet."))
+
+    def cell(r, seed):
+        if seed not in r["seeds"]:
+            return ""
+        i = r["seeds"].index(seed)
+        b = r["on_bounds"][i]
+        return f"{r['loss'][i]:.4f}" + ("" if b is None else f" ({100 * b:.0f}%)")
+
+    def name(r):
+        opts = ", ".join(f"{k} {v:g}" if isinstance(v, (int, float)) else f"{k} {v}" for k, v in r["options"].items())
+        return label(r["algo"]) + (f" ({opts})" if opts else "")
+
+    names = {r["name"]: name(r) for r in rows}
+    doc.table(["configuration", *(f"seed {x}" for x in seeds), "mean (seeds run)"],
+              [[names[r["name"]], *(cell(r, x) for x in seeds), f"{r['mean']:.4f} ({len(r['seeds'])})"] for r in rows])
+    for n, c in h["compared"].items():
+        doc.p(f"On the seeds every configuration in its comparison has run ({', '.join(map(str, c['seeds']))}): {label(n)} "
+              f"{c['loss']:.4g} against the best baseline, {names[c['best']]} {c['best_loss']:.4g}; a margin of "
+              f"{pct(c['margin'])} in improvement over L_init" +
+              ("" if c["over_literal"] is None else f", {pct(c['over_literal'])} over literal GC-PFO") + ".")
+
+
 def comparison(doc: Doc, s: dict, sc: Scale):
     """What moved against the committed study of another scale."""
     c = s.get("comparison")
@@ -216,6 +252,7 @@ def benchmark(doc: Doc, s: dict, sc: Scale, figs: dict):
     comparison(doc, s, sc)
     _variants(doc, s)
     _held_out(doc, s)
+    _horizon(doc, s)
     doc.table(["task", "algorithm", "best hyperparameters", "population", "confirmed best (mean ± std)",
                "as found (mean)", "improvement", "frozen region-iterations (all seeds)",
                "designs with a spread > tolerance"], _full_table(s))

@@ -160,10 +160,13 @@ def compare(ctx: Context, bench: dict) -> dict:
 
 
 def held_out(ctx: Context) -> dict:
-    """codescape's presets on held-out seeds (``study/variant.py``), from the committed runs."""
-    ref = ctx.references
-    if ref.held_out is None or ref.laptop_summary is None:
-        return {}
-    L0 = {t: b["L_init"] for t, b in ref.laptop_summary["benchmark"].items()}
-    rows = [r for preset in variant.PRESETS for r in variant.held_out(ref.held_out, L0, preset)]
-    return {"held_out": rows, "held_out_verdict": variant.verdict(rows)} if rows else {}
+    """codescape's presets on held-out seeds and the horizon check (``study/variant.py``), from the
+    committed runs."""
+    ref, out = ctx.references, {}
+    if ref.held_out is not None and ref.laptop_summary is not None:
+        L0 = {t: b["L_init"] for t, b in ref.laptop_summary["benchmark"].items()}
+        rows = [r for preset in variant.PRESETS for r in variant.held_out(ref.held_out, L0, preset)]
+        out = {"held_out": rows, "held_out_verdict": variant.verdict(rows)} if rows else {}
+    if ref.horizon and (h := variant.horizon(ref.horizon)) is not None:
+        out["horizon"] = h
+    return out

@@ -23,14 +23,16 @@ class References:
     """Committed results a report compares with: another scale's ``summary.json``
     (``other``: its scale's name, ``other_path``: where it was read), the variant's held-out
     runs (``held_out``: one dict per JSON line) and the laptop study they were run against
-    (``laptop_summary``: ``docs/results/variant/laptop-reference.json``, its ``L_init`` per task).
-    None where there is none."""
+    (``laptop_summary``: ``docs/results/variant/laptop-reference.json``, its ``L_init`` per task),
+    and the horizon check's runs (``horizon``: ``docs/results/variant/horizon.jsonl``). None where
+    there is none."""
 
     other: str | None = None
     other_summary: dict | None = None
     other_path: str | None = None
     laptop_summary: dict | None = None
     held_out: list | None = None
+    horizon: list | None = None
 
 
 @dataclass
@@ -90,7 +92,7 @@ def _committed(*parts: str) -> Path | None:
 
 def committed(scale_name: str) -> References:
     """The committed results a study at ``scale_name`` is compared with (:data:`COMPARE`; the
-    laptop study's ``L_init`` and the held-out runs for the variant's table)."""
+    laptop study's ``L_init``, the held-out runs and the horizon check for the variant's tables)."""
     import json
 
     def summary(name):
@@ -99,10 +101,14 @@ def committed(scale_name: str) -> References:
 
     other = COMPARE.get(scale_name)
     path, theirs = summary(other) if other else (None, None)
-    held = _committed("variant", "held-out.jsonl")
-    recs = [json.loads(line) for line in held.read_text().splitlines() if line.strip()] if held else None
+
+    def lines(name):
+        f = _committed("variant", name)
+        return [json.loads(line) for line in f.read_text().splitlines() if line.strip()] if f else None
+
     # the held-out runs were made against the laptop study pinned at ad77616 (its L_init and selections)
     pinned = _committed("variant", "laptop-reference.json")
     reference = cio.load_json(pinned) if pinned else summary("laptop")[1]
     return References(other if theirs is not None else None, theirs,
-                      str(path.relative_to(path.parents[3])) if path else None, reference, recs)
+                      str(path.relative_to(path.parents[3])) if path else None, reference, lines("held-out.jsonl"),
+                      lines("horizon.jsonl"))
