@@ -112,8 +112,8 @@ def verdict(rows: list[dict]) -> list[dict]:
 def horizon(records: list[dict]) -> dict | None:
     """The horizon check's runs (``docs/results/variant/horizon.jsonl``: an ``L_init`` line, then
     one line per run) per configuration and seed: the confirmed loss and the share of the best
-    design's coordinates on the box bounds (``|x| >= 1``); and on the seeds every configuration has
-    run, each preset's and literal GC-PFO's margin over the best of the others (:func:`_compare`).
+    design's coordinates on the box bounds (``|x| >= 1 - 1e-6``); and on the seeds every configuration
+    in its comparison has run, each preset's and literal GC-PFO's margin over the best of the others (:func:`_compare`).
     ``runs`` counts the runs made; a seed a configuration has not run is absent from its ``seeds``.
     The check runs one budget and population; records of several are refused."""
     init = next((r for r in records if r["name"] == "L_init"), None)

@@ -189,9 +189,10 @@ def _horizon(doc: Doc, s: dict):
         return
     seeds, rows = h["seeds"], h["rows"]
     planned = len(rows) * len(seeds)
+    settings = f"; task settings {json.dumps(h['settings'])}" if h["settings"] else ""
     doc.h(3, f"The variants at the paper's horizon ({h['task']})")
     doc.p(f"benchmarks/tune_variant.py --phase horizon (docs/results/variant/horizon.jsonl): {h['task']} at the "
-          f"task's own horizon and environments (the paper's{'' if not h['settings'] else '; task settings ' + json.dumps(h['settings'])}), where the "
+          f"task's own horizon and environments (the paper's{settings}), where the "
           f"study's scales shorten them: B = {h['budget']:,}, population {h['population']}, held-out seeds "
           f"{', '.join(map(str, seeds))}; L_init {h['L_init']:.4g} over the designs every algorithm starts from. "
           "Each cell is a run's float64-confirmed best loss and, in brackets, the share of its design's coordinates "
