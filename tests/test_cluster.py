@@ -161,3 +161,15 @@ def test_a_killed_driver_s_study_resumes_without_redoing_finished_cells(cluster,
     assert _numbers(r["cells"]) == reference
     for c in done:
         assert (cell_dir(tmp_path, c) / "cell.json").stat().st_mtime_ns == stamps[c.id]
+
+
+@pytest.mark.parametrize("storage", ["stream", "shared"])
+def test_ray_cells_start_only_after_the_cells_they_read_from(cluster, tmp_path, storage):
+    """Readers first in the batch, their source last, as many in flight as the batch holds: each
+    reader is submitted after its source has finished (checked at submission, not by timing)."""
+    import test_schedule as ts
+
+    ex = RayExecutor(storage=storage, retries=0)
+    ts.check_readers_wait_for_their_source(ex, tmp_path / "ok")
+    ts.check_readers_of_a_failed_cell_fail_unrun(ex, tmp_path / "bad")
+    ts.check_a_reader_without_its_source_is_a_planning_error(ex, tmp_path / "plan")

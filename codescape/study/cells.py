@@ -43,25 +43,28 @@ from .. import io as cio
 from ..runs import RunDir, normalise
 
 __all__ = ["Cell", "Kind", "register_kind", "kinds", "execute", "load", "is_done", "cell_dir", "cell_seconds", "inputs",
-           "OnDisk", "make_task", "task_of"]
+           "requires", "finishes", "OnDisk", "make_task", "task_of"]
 
 
 @dataclass(frozen=True)
 class Kind:
     """What a kind of cell does: ``run(cell, directory, root) -> result`` and, optionally, its own
-    ``id(cell) -> str`` and ``cost(cell) -> float`` (else the defaults of :class:`Cell`)."""
+    ``id(cell) -> str``, ``cost(cell) -> float`` (else the defaults of :class:`Cell`) and
+    ``members(cell) -> list[Cell]``, the cells it finishes in its stead (a pack's runs)."""
 
     run: Callable
     id: Callable | None = None
     cost: Callable | None = None
+    members: Callable | None = None
 
 
 _KINDS: dict[str, Kind] = {}
 
 
-def register_kind(name: str, run: Callable, id: Callable | None = None, cost: Callable | None = None) -> None:
+def register_kind(name: str, run: Callable, id: Callable | None = None, cost: Callable | None = None,
+                  members: Callable | None = None) -> None:
     """Make ``name`` a kind of cell (a module beside this one adds its kind this way: ``packing``)."""
-    _KINDS[name] = Kind(run, id, cost)
+    _KINDS[name] = Kind(run, id, cost, members)
 
 
 def kinds() -> tuple[str, ...]:
@@ -147,6 +150,24 @@ def inputs(cell: Cell) -> list[str]:
     ``render`` or ``timestep`` cell reads its source cell's ``best.npz``): an executor whose workers
     do not share the study directory must send them along."""
     return [str(cell.extra["design"])] if cell.kind in ("render", "timestep", "stability") and "design" in cell.extra else []
+
+
+def requires(cell: Cell) -> dict[str, str]:
+    """The cells ``cell`` reads from: ``{file: cell id}`` for each of its :func:`inputs`
+    (``cells/<id>/<file>``). Each must be finished before ``cell`` starts (:mod:`.schedule`)."""
+    out = {}
+    for rel in inputs(cell):
+        parts = Path(rel).parts
+        if len(parts) < 3 or parts[0] != "cells":
+            raise ValueError(f"cell {cell.id} reads {rel!r}, which is not a file of another cell (cells/<id>/<file>)")
+        out[rel] = "/".join(parts[1:-1])
+    return out
+
+
+def finishes(cell: Cell) -> list[Cell]:
+    """The cells that are finished when ``cell`` is: its kind's ``members`` (a pack's runs), else itself."""
+    own = _KINDS.get(cell.kind)
+    return list(own.members(cell)) if own is not None and own.members is not None else [cell]
 
 
 def is_done(root, cell: Cell) -> bool:

@@ -131,4 +131,4 @@ def run_pack(cell: Cell, d: Path, root: Path) -> dict:
     return {"members": ids}
 
 
-register_kind("pack", run_pack, id=pack_id, cost=lambda c: sum(m.cost() for m in members(c)))
+register_kind("pack", run_pack, id=pack_id, cost=lambda c: sum(m.cost() for m in members(c)), members=members)

@@ -9,7 +9,8 @@ task name or for all). Where its files go (``storage``):
   cell (a partial run's checkpoint), and sends every file back with the
   result; the driver writes them into the study directory, ``cell.json`` last.
   The files a cell reads from other cells (:func:`~.cells.inputs`: a render's
-  design) travel with it.
+  design) travel with it; it is submitted only once those cells have finished
+  (:class:`~.schedule.Waits`, with either storage).
   Nothing has to be shared between the machines, and the driver is the only
   writer of the study directory, so a worker that dies mid-cell leaves nothing
   half-written there. The price: a cell whose worker dies restarts from the
@@ -42,6 +43,7 @@ from pathlib import Path
 
 from .. import io as cio
 from .cells import Cell, cell_dir, execute, failure_record, inputs
+from .schedule import PlanError, Waits
 
 __all__ = ["RayExecutor", "run_cell_remote"]
 
@@ -137,10 +139,9 @@ class RayExecutor:
         return ray
 
     def run(self, root: Path, cells: list[Cell], on_start=None):
-        from collections import deque
-
-        ray = self._connect()
         root = Path(root)
+        waits = Waits(root, cells)  # a cell is submitted once the cells it reads from have finished
+        ray = self._connect()
         remote = ray.remote(_worker_entry)
         shared = str(root.resolve()) if self.storage == "shared" else None
         have = ray.cluster_resources()
@@ -151,25 +152,38 @@ class RayExecutor:
             fits = [have.get(k, 0) / n for k, n in asks.items() if n > 0]
             self.slots = max(1, min(limit, int(min(fits)) if fits else limit))
         attempts = {c.id: 0 for c in cells}
-        queue, delayed, pending = deque(cells), [], {}
+        queue, delayed, pending = list(cells), [], {}
         while queue or delayed or pending:
             now = time.monotonic()
             for t, c in sorted(delayed, key=lambda x: x[0]):
                 if t <= now:  # a resubmission whose backoff has passed goes first
                     delayed.remove((t, c))
-                    queue.appendleft(c)
-            while queue and len(pending) < limit:
-                c = queue.popleft()
+                    queue.insert(0, c)
+            while len(pending) < limit and (c := waits.take(queue)) is not None:
+                lost = waits.lost(c)
+                if lost is not None:
+                    waits.failed(c)
+                    yield c, None, failure_record(c, lost, attempts=0)
+                    continue
                 if attempts[c.id] == 0 and on_start is not None:
                     on_start(c)
                 d = cell_dir(root, c)
                 seed = None
                 if not shared:
-                    seed = {} if c.kind == "pack" or not d.exists() else _files(root, d)
-                    seed.update({rel: (root / rel).read_bytes() for rel in inputs(c)})
+                    try:  # what the cell reads travels with it; its sources have finished
+                        seed = {} if c.kind == "pack" or not d.exists() else _files(root, d)
+                        seed.update({rel: (root / rel).read_bytes() for rel in inputs(c)})
+                    except OSError as e:  # a finished source without the file: this cell fails, the rest go on
+                        waits.failed(c)
+                        yield c, None, failure_record(c, e, attempts[c.id] + 1)
+                        continue
                 pending[remote.options(**self._options(c)).remote(c, seed, shared)] = c
             next_t = min((t for t, _ in delayed), default=None)
             if not pending:
+                if next_t is None and not queue:  # the last cells were given up unrun
+                    break
+                if next_t is None:  # cannot happen: Waits refused a batch whose cells wait in a circle
+                    raise PlanError("cells wait for cells that never run: " + ", ".join(c.id for c in queue))
                 time.sleep(max(0.0, next_t - time.monotonic()))
                 continue
             timeout = None if next_t is None else max(0.0, next_t - time.monotonic())
@@ -185,6 +199,7 @@ class RayExecutor:
                         continue
                     cause = getattr(e, "cause", None) or e
                     tb = re.sub(r"\x1b\[[0-9;]*m", "", str(e))  # Ray's remote traceback, without colours
+                    waits.failed(c)
                     yield c, None, failure_record(c, cause, attempts[c.id], traceback_text=tb)
                     continue
                 if files is not None:
@@ -195,6 +210,7 @@ class RayExecutor:
                             cio.atomic_write(root / rel, data)
                     for rel in marks:  # last (a pack's own after its members'): the cells are finished
                         cio.atomic_write(root / rel, files[rel])
+                waits.finished(c)
                 yield c, rec, None
 
 

@@ -22,7 +22,8 @@ from ..runs import normalise
 from . import packing
 from . import plan as pl
 from . import store
-from .cells import Cell, OnDisk, execute, failure_record, is_done, load
+from .cells import Cell, OnDisk, execute, failure_record, finishes, is_done, load, requires
+from .schedule import InputFailed, Waits
 from . import tuning
 from .scales import Scale, from_record, scale as get_scale
 
@@ -90,15 +91,27 @@ class InProcess:
     slots = 1  # cells at once
 
     def run(self, root: Path, cells: list[Cell], on_start=None):
-        for c in cells:
+        waits = Waits(root, cells)  # a cell after the cells it reads from (PlanError if one is missing)
+        queue = list(cells)
+        while queue:
+            c = waits.take(queue)
+            lost = waits.lost(c)
+            if lost is not None:
+                waits.failed(c)
+                yield c, None, failure_record(c, lost, attempts=0)
+                continue
             if on_start is not None:
                 on_start(c)
             try:
-                yield c, execute(root, c), None
+                rec = execute(root, c)
             except KeyboardInterrupt:
                 raise
             except Exception as e:  # recorded; the rest of the study goes on
+                waits.failed(c)
                 yield c, None, failure_record(c, e, attempts=1)
+                continue
+            waits.finished(c)
+            yield c, rec, None
 
 
 def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Progress, failed: dict,
@@ -108,6 +121,11 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
     for c in cells:
         if is_done(root, c):
             records[c.id] = load(root, c)
+        elif (src := next((s for s in requires(c).values() if s in failed and s not in records
+                           and not (root / "cells" / s / "cell.json").exists()), None)) is not None:
+            # it reads from a cell of an earlier stage that failed: failed too, unrun
+            lost = InputFailed(f"cell {c.id} was not run: it reads from cell {src}, which failed")
+            _record_failure(root, stage, c, failure_record(c, lost, attempts=0), failed, progress)
         else:
             todo.append(c)
     if not todo:
@@ -130,27 +148,29 @@ def _run_stage(root: Path, stage: str, cells: list[Cell], executor, progress: Pr
 
     for c, rec, fail in executor.run(root, todo, on_start=on_start):
         if rec is not None:
-            records[c.id] = rec
-            finished = [c.id]
-            if c.kind == "pack":  # its members are finished cells of their own
-                records.pop(c.id)
-                records.update({m.id: load(root, m) for m in packing.members(c)})
-                finished = [m.id for m in packing.members(c)]
+            members = finishes(c)  # a pack's members are finished cells of their own
+            records.update({c.id: rec} if members == [c] else {m.id: load(root, m) for m in members})
             if on_done is not None:
-                on_done(finished)
+                on_done([m.id for m in members])
             progress.done(c, float(rec["seconds"]))
             failed.pop(c.id, None)
         else:
-            failed[c.id] = fail
-            cio.save_json(root / "failed.json", failed)
-            if progress.enabled:
-                sys.stderr.write(f"[study {stage}] FAILED {c.id}: {fail['error']}\n")
+            _record_failure(root, stage, c, fail, failed, progress)
+        if c in left:  # a cell given up unrun never started
+            left.remove(c)
         if c.id in running:
             running.remove(c.id)
         progress.show(stage, len(records), running, left)  # the line stays current when nothing more starts
     running.clear()
     progress.show(stage, len(records), running, [])
     return records
+
+
+def _record_failure(root: Path, stage: str, c: Cell, fail: dict, failed: dict, progress: Progress) -> None:
+    failed[c.id] = fail
+    cio.save_json(root / "failed.json", failed)
+    if progress.enabled:
+        sys.stderr.write(f"[study {stage}] FAILED {c.id}: {fail['error']}\n")
 
 
 def run_study(scale="smoke", out="study", only=None, executor=None, progress: bool = True,
@@ -192,11 +212,36 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
     budget = [int(stop_after)] if stop_after is not None else None
     on_done = _exporter(root, sc, results, commit, progress) if results is not None else None
 
+    at = ["planning"]
+
     def stage(name, cells):
+        at[0] = f"stage {name}"
         return _run_stage(root, name, cells, executor, prog, failed, budget, pack, on_done)
 
     done = OnDisk(root)
     failed = {k: v for k, v in failed.items() if k not in done}  # a failure since rerun (or imported) is history
+    try:
+        return _stages(root, sc, parts, tasks, stage, done, failed, results)
+    except BaseException as e:  # the driver cannot go on: what it knows is written first
+        cio.save_json(root / "failed.json", failed)
+        _stopped(root, at[0], e, len(done), len(failed))
+        raise
+
+
+def _stopped(root: Path, at: str, e: BaseException, n_done: int, n_failed: int) -> None:
+    """The study stopped in ``at``: on stderr, what is kept and, unless it was interrupted, why (traceback)."""
+    import traceback
+
+    why = "interrupted" if isinstance(e, KeyboardInterrupt) else f"{type(e).__name__}: {e}"
+    sys.stderr.write(f"[study] stopped in {at} ({why}); {n_done} finished cells are kept in {root / 'cells'} and "
+                     f"{n_failed} failed ones in {root / 'failed.json'}; the same command resumes\n")
+    if not isinstance(e, KeyboardInterrupt):
+        sys.stderr.write("".join(traceback.format_exception(type(e), e, e.__traceback__)))
+    sys.stderr.flush()
+
+
+def _stages(root: Path, sc: Scale, parts, tasks, stage, done: OnDisk, failed: dict, results) -> dict:
+    """The three stages, with the grid extension's waves between the first and the second."""
     r1 = stage("1/3", pl.stage1(sc, parts, tasks))
     bench_tasks = pl.benchmark_tasks(sc, parts, tasks)
     while True:  # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
