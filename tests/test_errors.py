@@ -2,6 +2,7 @@
 cause (not a library's), and nothing is lost."""
 
 import numpy as np
+import pytest
 
 import codescape as cs
 from codescape import tasks
@@ -51,3 +52,63 @@ def test_a_changed_setting_is_named_alone():
     a = cs.optimize(task, "pfo", budget=100, population=100, seed=0, sigma=0.2, confirm=False).config
     b = cs.optimize(task, "pfo", budget=100, population=100, seed=0, sigma=0.3, confirm=False).config
     assert record_differences(a, b) == ["hyperparameters.sigma: 0.2 -> 0.3"]
+
+
+def _short(capsys, run) -> str:
+    """What ``run`` raises (or, for a command line, prints with exit 2)."""
+    if isinstance(run, list):
+        return _err(capsys, run)
+    with pytest.raises(ValueError) as e:
+        run()
+    return str(e.value)
+
+
+def test_the_algorithm_is_checked_before_its_settings_and_both_before_the_budget(tmp_path, monkeypatch, capsys):
+    (tmp_path / "mymod.py").write_text("X = 1\n")  # a module that imports, without the class asked for
+    monkeypatch.syspath_prepend(str(tmp_path))
+    task = tasks.make("locomotion_84", steps=40)
+    short = 100  # below one population (250): the budget is wrong too, and named last
+    wrong_name = "module 'mymod' has no 'NoSuchClass'"
+    wrong_key, wrong_value = "unknown hyperparameter(s) ['sigmaa']", "sigma must be > 0"
+    over = "is below one population"
+    cases = [  # (how it is called, what it must say first)
+        (lambda: cs.optimize(task, "mymod:NoSuchClass", budget=short), wrong_name),
+        (lambda: cs.optimize(task, "no-such-algo", budget=short, sigmaa=1.0), "valid algorithms: "),
+        (lambda: cs.optimize(task, "cma-es", budget=short, sigmaa=1.0), wrong_key),
+        (lambda: cs.optimize(task, "cma-es", budget=short, sigma=-1.0), wrong_value),
+        (lambda: cs.optimize(task, cs.optim.make("cma-es"), budget=short, sigma=0.1), "not both"),
+        (lambda: cs.optimize(task, "cma-es", budget=short), over),
+        (lambda: cs.optim.optimize_many(task, "mymod:NoSuchClass", seeds=(0,), budget=short), wrong_name),
+        (lambda: cs.optim.optimize_many(task, "cma-es", hparams={"sigma": [0.1, -1.0]}, budget=short), wrong_value),
+        (lambda: cs.optim.optimize_many(task, "cma-es", hparams={"bounds": ["clip"]}, budget=short), "numeric"),
+        (lambda: cs.optim.optimize_many(task, "cma-es", hparams={"sigma": [0.1]}, budget=short), over),
+        (["optimize", "--task", "locomotion_84", "--algo", "mymod:NoSuchClass", "--budget", str(short)], wrong_name),
+        (["optimize", "--task", "locomotion_84", "--algo", "cma-es", "--set", "sigma=-1", "--budget", str(short),
+          "--out", str(tmp_path / "run")], wrong_value),
+        (["reproduce", "--scale", "smoke", "--algorithm", "mymod:NoSuchClass", "--out", str(tmp_path / "s")],
+         wrong_name),
+    ]
+    for run, first in cases:
+        said = _short(capsys, run)
+        assert first in said, (first, said)
+        if first != over:
+            assert over not in said, said
+    assert not (tmp_path / "run").exists() and not (tmp_path / "s" / "cells").exists()  # nothing was started
+
+
+def test_a_study_grid_whose_settings_do_not_build_is_refused_before_any_cell(tmp_path, monkeypatch, capsys):
+    (tmp_path / "badgrid.py").write_text(
+        "from dataclasses import dataclass\n"
+        "from typing import ClassVar\n"
+        "from codescape import optim\n\n"
+        "@dataclass(frozen=True)\n"
+        "class BadGrid(optim.CMAES):\n"
+        "    name: ClassVar[str] = 'bad-grid'\n\n"
+        "    @classmethod\n"
+        "    def study_grid(cls, scale, task):\n"
+        "        return [({'sigma': -0.5}, None)]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    err = _err(capsys, ["reproduce", "--scale", "smoke", "--algorithm", "badgrid:BadGrid", "--out", str(tmp_path / "s"),
+                        "--quiet"])
+    assert "--algorithm badgrid:BadGrid: its study grid on locomotion_84 sets {'sigma': -0.5}" in err, err
+    assert "sigma must be > 0" in err and not (tmp_path / "s" / "cells").exists()

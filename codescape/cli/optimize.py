@@ -36,6 +36,7 @@ def run(args) -> int:
 
     optim.resolve(args.algo)  # a clear error naming the valid algorithms, or what is wrong with a path
     hp, task_cfg = split_sets(args.algo, parse_sets(args.set))
+    optim.check_algorithm(args.algo, hp)  # its settings next; the task's and the budget after
     try:
         task = tasks.make(args.task, **task_cfg)
     except ValueError as e:

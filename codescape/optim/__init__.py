@@ -4,7 +4,7 @@ from . import ablations, evolution, gradient, peers, pfo, variants  # noqa: F401
 from .base import Algorithm, hyperparameters, jitted, make, names, resolve, sanitize
 from .evolution import CMAES, GA
 from .gradient import SGD, Adam
-from .loop import default_population, optimize
+from .loop import check_algorithm, default_population, optimize
 from .many import optimize_many
 from .result import Result
 from .ablations import GCPFONoP2, GCPFONoP3
@@ -15,5 +15,5 @@ from .peers import ASEBO, GuidedES, SepCMAES
 __all__ = [
     "Algorithm", "make", "names", "resolve", "hyperparameters", "jitted", "sanitize",
     "GCPFO", "PFO", "GCPFONoP2", "GCPFONoP3", "GCPFOPlus", "GCPFOPlusPlus", "SGD", "Adam", "CMAES", "GA", "GuidedES", "SepCMAES", "ASEBO",
-    "Result", "optimize", "optimize_many", "default_population",
+    "Result", "optimize", "optimize_many", "check_algorithm", "default_population",
 ]

@@ -42,7 +42,7 @@ from ..tasks.stability import K as STABILITY_K
 from ..tasks.stability import stability as measure_stability
 from . import compiled
 from .archive import Archive, confirmation_points
-from .base import Algorithm, evaluation, jitted, make
+from .base import Algorithm, evaluation, jitted, make, resolve
 from .diagnostics import REGION_COLUMNS, SUMMARY_COLUMNS, summarise
 from .result import Progress, Result
 
@@ -132,10 +132,27 @@ class LoopState:
         return {**{k: getattr(self, k) for k in self.COUNTERS}, "history": self.history, "regions": self.regions}
 
 
+def check_algorithm(algo, hparams: dict) -> type[Algorithm]:
+    """The algorithm's class, checked before anything about the run: the name resolves (a
+    registered name, an entry point or ``module.path:ClassName``), then every keyword is one
+    of its hyperparameters with a valid value. The errors come in the order a user makes
+    them: a wrong name is reported before a wrong setting, and both before a short budget."""
+    if isinstance(algo, str):
+        make(algo, **hparams)  # resolves, then checks every keyword and value
+        return resolve(algo)
+    if not isinstance(algo, Algorithm):
+        raise TypeError(f"algorithm must be a name or an Algorithm instance, got {type(algo).__name__}")
+    if hparams:
+        raise ValueError("pass hyperparameters either in the Algorithm or as keywords, not both")
+    return type(algo)
+
+
 def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, hparams) -> RunPlan:
-    """Resolve defaults and validate: the task's population unless the caller set one
+    """Check the algorithm and its settings (:func:`check_algorithm`), then resolve defaults
+    and validate the run: the task's population unless the caller set one
     (``population=``, a ``population`` keyword, or an Algorithm instance's own). The
     planned ``iterations`` come from the budget; one set on the algorithm must agree."""
+    check_algorithm(algo, hparams)
     own = hparams.pop("population", None) if isinstance(algo, str) else algo.population
     if population is not None and own is not None and int(own) != int(population):
         raise ValueError(f"population={population} and the algorithm's population={own} differ; set one")
@@ -157,8 +174,6 @@ def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_
     if isinstance(algo, str):
         base = make(algo, population=population, iterations=iters, **hparams)
     else:
-        if hparams:
-            raise ValueError("pass hyperparameters either in the Algorithm or as keywords, not both")
         base = dataclasses.replace(algo, population=population, iterations=iters)
     return dataclasses.replace(plan, base=base)
 

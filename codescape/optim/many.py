@@ -24,7 +24,7 @@ from ..devices import with_blas_threads
 from ..runs import RunDir
 from . import compiled
 from .archive import Archive, confirmation_points
-from .loop import STABILITY_K, LoopState, _finish, _fold, _plan
+from .loop import STABILITY_K, LoopState, _finish, _fold, _plan, check_algorithm
 from .result import Progress, Result
 
 __all__ = ["optimize_many", "run_name"]
@@ -69,16 +69,18 @@ def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budg
     if any(k in ("restarts", "patience", "max_restart_iterations") for k in fixed):
         raise ValueError("optimize_many runs without restarts; use optimize for each restarting run")
     combos = [dict(zip(hparams, vals)) for vals in itertools.product(*hparams.values())] or [{}]
+    # the algorithm and its settings first, then the runs' budget (loop.check_algorithm)
+    cls = [check_algorithm(algo, {**fixed, **hp}) for hp in combos][0]
+    numeric = set(cls.numeric)
+    bad = sorted(set(hparams) - numeric)
+    if bad:
+        raise ValueError(f"optimize_many sweeps numeric hyperparameters only; {bad} are not among "
+                         f"{sorted(numeric)} of {cls.name} (pass static choices as keywords)")
     plans = []
     for hp in combos:
         for seed in seeds:
             plans.append(_plan(task, algo, budget, seed, population, False, 10, 250, {**fixed, **hp}))
     base = plans[0].base
-    numeric = set(type(base).numeric)
-    bad = sorted(set(hparams) - numeric)
-    if bad:
-        raise ValueError(f"optimize_many sweeps numeric hyperparameters only; {bad} are not among "
-                         f"{sorted(numeric)} of {base.name} (pass static choices as keywords)")
     if any(p.base.static() != base.static() for p in plans):
         raise ValueError("every run of optimize_many must share the algorithm's static choices")
     plan0 = plans[0]

@@ -57,10 +57,17 @@ def check_added(scale: Scale, added) -> tuple[str, ...]:
             raise ValueError(f"--algorithm {name}: it is one of the study's own algorithms ({', '.join(ALGORITHMS)})")
         if name in out:
             continue  # already added: this run resumes it
-        empty = [t for t in scale.tasks if not optim.resolve(name).study_grid(scale, t)]
+        grids = {t: optim.resolve(name).study_grid(scale, t) for t in scale.tasks}
+        empty = [t for t, grid in grids.items() if not grid]
         if empty:
             raise ValueError(f"--algorithm {name}: its study grid is empty on {', '.join(empty)} (study_grid / tuning, "
                              "docs/your-algorithm.md)")
+        for t, grid in grids.items():  # every setting of its grid builds, before any cell runs
+            for hp, pop in grid:
+                try:
+                    optim.check_algorithm(name, {**hp, **({"population": pop} if pop is not None else {})})
+                except ValueError as e:
+                    raise ValueError(f"--algorithm {name}: its study grid on {t} sets {hp}: {e}") from None
         out.append(name)
     return tuple(out)
 
