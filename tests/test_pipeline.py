@@ -51,9 +51,15 @@ def test_a_committed_store_reported_again_gives_its_committed_numbers(tmp_path):
 # ------------------------------------------------------------------ hand-made results
 
 T = "locomotion_84"
-SC = dataclasses.replace(scale("smoke"), name="hand", tasks={T: {"steps": 50}}, budget={T: 64}, population={T: 16},
-                         seeds=(0, 1, 2), learning_rates=(0.01, 0.1), evo_sigmas=(0.2,), evo_populations={T: (16,)},
-                         grid_extensions=0, efficiency_factor=10, efficiency_seeds=(0, 1, 2), timestep_factors=())
+#: two more tasks, alike but for GC-PFO's loss (margins 2 and 5 against T's 3: their mean is not
+#: their median) and GA's stability medians (seeds -0.15, -0.15, -0.09: mean -0.13, median -0.15)
+OTHER = {"locomotion_155": 0.05, "manipulation_216": -0.1}
+TASKS = (T, *OTHER)
+SC = dataclasses.replace(scale("smoke"), name="hand", tasks={t: {"steps": 50} for t in TASKS},
+                         budget={t: 64 for t in TASKS}, population={t: 16 for t in TASKS},
+                         seeds=(0, 1, 2), learning_rates=(0.01, 0.1), evo_sigmas=(0.2,),
+                         evo_populations={t: (16,) for t in TASKS}, grid_extensions=0, efficiency_factor=10,
+                         efficiency_seeds=(0, 1, 2), timestep_factors=())
 L_INIT = -0.2
 #: each algorithm's confirmed best per setting (every seed alike); improvement = (L_init - L) / 0.2
 LOSSES = {("gc-pfo", None): -0.3,                         # improvement +0.50
@@ -82,14 +88,14 @@ def _run_result(loss, curve=None):
 @pytest.fixture
 def hand_made(tmp_path):
     root = tmp_path / "hand"
-    parts, tasks = ("benchmark", "efficiency", "stability"), (T,)
+    parts, tasks = ("benchmark", "efficiency", "stability"), TASKS
     cio.save_json(root / "study.json", {"scale": SC.record(), "versions": {}, "executor": "in-process", "pack": 0,
                                         "only": {"parts": list(parts), "tasks": list(tasks)}})
     for c in pl.init_cells(SC, tasks):
         _finish(root, c, {"L_init": L_INIT, "losses": [L_INIT], "nominal_loss": -0.1})
-    for c in pl.benchmark_cells(SC, T):
+    for c in (c for t in TASKS for c in pl.benchmark_cells(SC, t)):
         v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None
-        _finish(root, c, _run_result(LOSSES[(c.algo, v)]))
+        _finish(root, c, _run_result(LOSSES[(c.algo, v)] + (OTHER.get(c.task, 0.0) if c.algo == "gc-pfo" else 0.0)))
     sel = pl.selection(SC, tasks, load_results(root))
     for c in pl.efficiency_cells(SC, tasks, sel):
         _finish(root, c, _run_result(min(L for _, L in CURVES[c.algo][c.seed]), CURVES[c.algo][c.seed]))
@@ -97,8 +103,12 @@ def hand_made(tmp_path):
         src = load_results(root).row(c.extra["design"].removeprefix("cells/").removesuffix("/best.npz"))
         L = src.best_loss  # and GA's designs give -0.17 where the copies ran (another machine than their runs')
         spread = {"median": -0.17, "low": -0.19, "high": -0.15} if src.algo == "ga" else {"median": L, "low": L, "high": L}
-        _finish(root, c, {"source": c.extra["design"], "loss": -0.17 if src.algo == "ga" else L, **spread, "diverged": False, "losses": [], "eps": 1e-12,
-                          "k": 16, "seed": c.seed})
+        if src.task != T:  # the other tasks: every design holds, GA's third seed's copies lie higher
+            m = L + (0.06 if src.algo == "ga" and src.seed == 2 else 0.0)
+            spread = {"median": m, "low": m, "high": m}
+        ga_here = src.algo == "ga" and src.task == T
+        _finish(root, c, {"source": c.extra["design"], "loss": -0.17 if ga_here else L, **spread, "diverged": False,
+                          "losses": [], "eps": 1e-12, "k": 16, "seed": c.seed})
     return summarise(load_results(root), References())
 
 
@@ -113,14 +123,16 @@ def test_the_summary_of_hand_made_results_has_the_numbers_worked_out_by_hand(han
     # the margin over the next best baseline (GA, improvement -0.25): (0.5 - -0.25) / |-0.25| = +300%
     assert b["margin"]["next"] == "ga" and b["margin"]["margin"] == pytest.approx(3.0)
     assert b["margin"]["minus_paper_points"] == pytest.approx(300.0 - 29.0)
-    assert s["margin_mean"] == pytest.approx(3.0)
+    assert {t: s["benchmark"][t]["margin"]["margin"] for t in OTHER} == pytest.approx({"locomotion_155": 2.0,
+                                                                                        "manipulation_216": 5.0})
+    assert s["margin_mean"] == pytest.approx(10 / 3)  # the mean of 3, 2 and 5 (their median is 3)
     # the variant: (0 - -0.25) / 0.25 over GA, (0 - 0.5) / 0.5 over literal GC-PFO
     assert b["variant_margin"]["gc-pfo+"] == pytest.approx(1.0)
     assert b["variant_over_literal"]["gc-pfo+"] == pytest.approx(-1.0)
     assert b["rows"]["sgd"]["found_mean"] == pytest.approx(-0.11)
     # SGD and Adam sit on the low edge of their two-value grids (no extension at this scale); CMA-ES and GA
     # have one value each: no edge
-    assert s["selections_on_an_edge"] == {"edge": 2, "tuned": 4}
+    assert s["selections_on_an_edge"] == {"edge": 6, "tuned": 12}  # 2 of 4 on each of the three tasks
     assert b["rows"]["sgd"]["edge"] and not b["rows"]["ga"]["edge"]
     # evaluations / B to reach GC-PFO's final loss, the median over the seeds that reached it
     e = s["efficiency"][T]
@@ -133,7 +145,9 @@ def test_the_summary_of_hand_made_results_has_the_numbers_worked_out_by_hand(han
     # (-0.2 - -0.17) / 0.2 = -0.15, still the next best: (0.5 - -0.15) / 0.15
     st = s["stability"]
     assert st["selected"][T]["ga"] == {"unstable": 3, "measured": 3, "of": 3, "median_mean": pytest.approx(-0.17)}
-    assert st["selected"][T]["sgd"]["unstable"] == 0 and st["unstable"] == 3 and st["measured"] == 21  # 7 algorithms x 3 seeds
+    assert st["selected"][T]["sgd"]["unstable"] == 0 and st["unstable"] == 3
+    assert st["measured"] == 63  # 7 algorithms x 3 seeds x 3 tasks
+    assert st["selected"]["locomotion_155"]["ga"]["median_mean"] == pytest.approx(-0.13)  # the mean over the seeds
     assert st["stable_margin"][T]["next"] == "ga" and st["stable_margin"][T]["margin"] == pytest.approx(0.65 / 0.15)
     assert s["progress"]["finished"] == s["progress"]["planned"]
     assert s["minutes"][T]["runs (benchmark, ablation, readings)"] == pytest.approx(27.0)  # 9 settings x 3 seeds x 1 min
@@ -148,9 +162,9 @@ def test_the_documents_are_rendered_from_a_summary_alone(hand_made, tmp_path):
     assert head < md.index("## What was run") < md.index("## Benchmark") < md.index("## Configuration, versions")
     assert f"| {T} | 50.0% | GA -25.0% | 300.0% | 433.3% (next best GA) | 29% (GA) | +271.0 points |" in md
     assert "| -0.3 ± 0 | -0.31 | 50.0% | — | 0 of 3 |" in md  # GC-PFO's row: no design marked
-    assert "3 of the 21 reported designs spread wider than 1e-06" in md
+    assert "3 of the 63 reported designs spread wider than 1e-06" in md
     assert "-0.15 | -0.17 | -0.17 | -0.19 | -0.15 | no |" in md  # recorded by its run, where the copies ran
-    assert "3 of the 21 designs gave the stability part, evaluated alone again, another loss" in md
+    assert "3 of the 63 designs gave the stability part, evaluated alone again, another loss" in md
     assert "holds the recorded loss for 3 of them" in md
     assert "| locomotion_84 | SGD | 2x | 3/3 | seed 0: 1x, seed 1: 2x, seed 2: 6x |" in md
     assert "| locomotion_84 | GA | 10x | 1/3 | seed 0: 10x, seed 1: never, seed 2: never |" in md
