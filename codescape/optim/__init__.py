@@ -4,7 +4,8 @@ from . import ablations, evolution, gradient, peers, pfo, variants  # noqa: F401
 from .base import Algorithm, hyperparameters, jitted, make, names, resolve, sanitize
 from .evolution import CMAES, GA
 from .gradient import SGD, Adam
-from .loop import check_algorithm, default_population, optimize
+from .base import check_algorithm
+from .loop import default_population, optimize
 from .many import optimize_many
 from .result import Result
 from .ablations import GCPFONoP2, GCPFONoP3

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 from ..config import coerce
 
 __all__ = ["Algorithm", "register", "make", "names", "hyperparameters", "jitted", "sanitize", "sanitized", "resolve",
-           "evaluation",
+           "evaluation", "check_algorithm",
            "ENTRY_POINTS"]
 
 #: the entry-point group through which an installed package registers algorithm names
@@ -313,3 +313,18 @@ def make(name: str, **hparams) -> Algorithm:
     if unknown:
         raise ValueError(f"unknown hyperparameter(s) {unknown} for {name}; valid: {', '.join(fields)}")
     return cls(**{k: coerce(fields[k], v) for k, v in hparams.items()})
+
+
+def check_algorithm(algo, hparams: dict) -> type[Algorithm]:
+    """The algorithm's class, checked before anything about the run: the name resolves (a
+    registered name, an entry point or ``module.path:ClassName``), then every keyword is one
+    of its hyperparameters with a valid value. The errors come in the order a user makes
+    them: a wrong name is reported before a wrong setting, and both before a short budget."""
+    if isinstance(algo, str):
+        make(algo, **hparams)  # resolves, then checks every keyword and value
+        return resolve(algo)
+    if not isinstance(algo, Algorithm):
+        raise TypeError(f"algorithm must be a name or an Algorithm instance, got {type(algo).__name__}")
+    if hparams:
+        raise ValueError("pass hyperparameters either in the Algorithm or as keywords, not both")
+    return type(algo)

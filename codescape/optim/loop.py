@@ -42,7 +42,7 @@ from ..tasks.stability import K as STABILITY_K
 from ..tasks.stability import stability as measure_stability
 from . import compiled
 from .archive import Archive, confirmation_points
-from .base import Algorithm, evaluation, jitted, make, resolve
+from .base import Algorithm, check_algorithm, evaluation, jitted, make
 from .diagnostics import REGION_COLUMNS, SUMMARY_COLUMNS, summarise
 from .result import Progress, Result
 
@@ -130,21 +130,6 @@ class LoopState:
 
     def meta(self) -> dict:
         return {**{k: getattr(self, k) for k in self.COUNTERS}, "history": self.history, "regions": self.regions}
-
-
-def check_algorithm(algo, hparams: dict) -> type[Algorithm]:
-    """The algorithm's class, checked before anything about the run: the name resolves (a
-    registered name, an entry point or ``module.path:ClassName``), then every keyword is one
-    of its hyperparameters with a valid value. The errors come in the order a user makes
-    them: a wrong name is reported before a wrong setting, and both before a short budget."""
-    if isinstance(algo, str):
-        make(algo, **hparams)  # resolves, then checks every keyword and value
-        return resolve(algo)
-    if not isinstance(algo, Algorithm):
-        raise TypeError(f"algorithm must be a name or an Algorithm instance, got {type(algo).__name__}")
-    if hparams:
-        raise ValueError("pass hyperparameters either in the Algorithm or as keywords, not both")
-    return type(algo)
 
 
 def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_iterations, hparams) -> RunPlan:

@@ -24,7 +24,8 @@ from ..devices import with_blas_threads
 from ..runs import RunDir
 from . import compiled
 from .archive import Archive, confirmation_points
-from .loop import STABILITY_K, LoopState, _finish, _fold, _plan, check_algorithm
+from .base import check_algorithm
+from .loop import STABILITY_K, LoopState, _finish, _fold, _plan
 from .result import Progress, Result
 
 __all__ = ["optimize_many", "run_name"]
