@@ -155,15 +155,23 @@ def _final_x(t, x, v):
 
 @pytest.mark.parametrize("name", [pytest.param(NAMES[0], marks=pytest.mark.slow), *NAMES[1:]])
 def test_fully_curled_design_does_not_amplify(name, rng):
-    """The review's case: all curvatures at +max, the fingers pressed together."""
+    """The review's case: all curvatures at +max, the fingers pressed together; a perturbation
+    of the design moves the final state no more than 10x as far as without finger contact."""
     t = tasks.make(name, n_envs=1, steps=600)
     off = tasks.make(name, n_envs=1, steps=600, finger_contact="none")
     curl = jnp.asarray(np.where(t.space.control, 1.0, 0.0), jnp.float32)
     v = rng.normal(size=t.dim)
     v = jnp.asarray(v / np.linalg.norm(v), jnp.float32)
     assert _final_x(t, curl, v) <= 10 * _final_x(off, curl, v)
-    # one batch (one compilation): the curled design, 5 random ones, and a scan of the left
-    # finger's position at spacing 1e-4
+
+
+@pytest.mark.parametrize("name", [pytest.param(NAMES[0], marks=pytest.mark.slow), *NAMES[1:]])
+def test_fully_curled_design_has_no_outsized_gradient_or_jump(name, rng):
+    """The review's case, through the loss: one batch (one compilation) of the curled design, 5
+    random ones, and a scan of the left finger's position at spacing 1e-4."""
+    t = tasks.make(name, n_envs=1, steps=600)
+    curl = jnp.asarray(np.where(t.space.control, 1.0, 0.0), jnp.float32)
+    rng.normal(size=t.dim)  # the direction of the test above: the same random designs follow
     j = t.space.names.index("f0.d")
     S = np.repeat(np.asarray(curl)[None], 25, 0)
     S[:, j] = np.arange(-12, 13) * 1e-4

@@ -135,8 +135,10 @@ def test_nan_and_diverged_never_best():
         leaves = jax.tree_util.tree_leaves(res.state)
         # no NaN anywhere in the state (a failed fitness may be stored as +inf: worst)
         assert not any(np.any(np.isnan(np.asarray(l))) for l in leaves if jnp.issubdtype(l.dtype, jnp.floating)), algo
-    # a task where every design diverges: the worst loss is the best there is, the state stays finite
-    task = tasks.make("locomotion_84", steps=200, dt=0.02)
+
+
+def test_where_every_design_diverges_the_worst_loss_is_best_and_the_state_stays_finite():
+    task = tasks.make("locomotion_84", steps=40, dt=0.02)  # diverges within its first steps (test_locomotion)
     res = cs.optimize(task, "gc-pfo", budget=200, seed=0, population=100)
     assert res.best_loss == task.worst_loss
     assert np.all(np.isfinite(np.asarray(res.state.x)))

@@ -349,12 +349,42 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 @pytest.fixture(scope="module")
-def smoke_study(tmp_path_factory):
-    out = tmp_path_factory.mktemp("smoke")
+def smoke_dir(tmp_path_factory):
+    """The smoke study's directory, which the tests below fill part by part, as a user does
+    with ``--only`` (each command resumes what the ones before it finished)."""
+    return tmp_path_factory.mktemp("smoke")
+
+
+#: the smoke study's first stage, a command per part and task (each well under a minute)
+SMOKE_STEPS = (("benchmark", "locomotion_84"), ("benchmark", "manipulation_216"),
+               ("ablation", "exploration", "readings"), ("landscape",))
+
+
+@pytest.mark.xdist_group("smoke")
+@pytest.mark.parametrize("only", SMOKE_STEPS, ids="+".join)
+def test_smoke_study_runs_a_part_at_a_time(smoke_dir, only):
     from codescape.cli import main
 
-    assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--quiet"]) == 0
-    return out
+    before = set(OnDisk(smoke_dir))
+    assert main(["reproduce", "--scale", "smoke", "--out", str(smoke_dir), "--only", ",".join(only), "--no-report",
+                 "--quiet"]) == 0
+    new = {k: v for k, v in OnDisk(smoke_dir).items() if k not in before}
+    assert new and not (smoke_dir / "report.md").exists()
+    tasks = {v["spec"]["task"] for v in new.values()}
+    assert tasks <= ({o for o in only if o in scale("smoke").tasks} or set(scale("smoke").tasks)), tasks
+    kinds = {v["spec"]["kind"] for v in new.values()}
+    assert kinds <= {"benchmark": {"optimize", "init", "timestep"}, "ablation": {"optimize", "init"},
+                     "landscape": {"landscape", "init"}}[only[0]], kinds
+
+
+@pytest.fixture(scope="module")
+def smoke_study(smoke_dir):
+    """The whole smoke study: what the part-by-part tests left, its second and third stages and
+    the report (run alone, this fixture runs every cell)."""
+    from codescape.cli import main
+
+    assert main(["reproduce", "--scale", "smoke", "--out", str(smoke_dir), "--quiet"]) == 0
+    return smoke_dir
 
 
 @pytest.mark.xdist_group("smoke")
