@@ -115,7 +115,9 @@ SHORT = dict(steps=100)
 def test_every_algorithm_lowers_the_loss(algo):
     task = tasks.make("locomotion_84", **SHORT)
     hp = {"learning_rate": 0.05} if algo in ("sgd", "adam") else {}
-    res = cs.optimize(task, algo, budget=700, seed=1, population=100, **hp)
+    # the step loop: one evaluation program serves every algorithm (each algorithm's compiled loop
+    # runs in test_registry's sweep, and equals the step loop in test_confirm)
+    res = cs.optimize(task, algo, budget=700, seed=1, population=100, compiled_loop=False, **hp)
     assert len(res.history) == 7 and res.evaluations == 700
     assert res.best_loss < res.history[0]["best_loss"]
     assert res.best_loss == pytest.approx(float(task.batch_loss(jnp.asarray(res.best_x, jnp.float32)[None])[0]), abs=1e-5)
