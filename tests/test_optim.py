@@ -124,19 +124,19 @@ def test_every_algorithm_lowers_the_loss(algo):
     assert np.all(np.abs(res.best_x) <= 1)
 
 
-def test_nan_and_diverged_never_best():
+def _nan_loss(x):  # NaN (with NaN gradients) in half the box, which is also where it would be lowest
+    return jnp.where(x[0] > 0.0, jnp.nan * x[0], jnp.sum((x - 0.5) ** 2))
+
+
+@pytest.mark.parametrize("algo", optim.names())
+def test_nan_and_diverged_never_best(algo):
     space = tasks.DesignSpace(-np.ones(8), np.ones(8), [True] * 4 + [False] * 4)
-
-    def loss(x):  # NaN (with NaN gradients) in half the box, which is also where it would be lowest
-        return jnp.where(x[0] > 0.0, jnp.nan * x[0], jnp.sum((x - 0.5) ** 2))
-
-    t = tasks.custom(loss, space, name="nanny")
-    for algo in optim.names():
-        res = cs.optimize(t, algo, budget=500, seed=0, population=100)
-        assert np.isfinite(res.best_loss) and res.best_x[0] <= 0.0, algo
-        leaves = jax.tree_util.tree_leaves(res.state)
-        # no NaN anywhere in the state (a failed fitness may be stored as +inf: worst)
-        assert not any(np.any(np.isnan(np.asarray(l))) for l in leaves if jnp.issubdtype(l.dtype, jnp.floating)), algo
+    t = tasks.custom(_nan_loss, space, name="nanny")
+    res = cs.optimize(t, algo, budget=500, seed=0, population=100)
+    assert np.isfinite(res.best_loss) and res.best_x[0] <= 0.0, algo
+    leaves = jax.tree_util.tree_leaves(res.state)
+    # no NaN anywhere in the state (a failed fitness may be stored as +inf: worst)
+    assert not any(np.any(np.isnan(np.asarray(l))) for l in leaves if jnp.issubdtype(l.dtype, jnp.floating)), algo
 
 
 def test_where_every_design_diverges_the_worst_loss_is_best_and_the_state_stays_finite():
