@@ -10,6 +10,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -47,6 +48,26 @@ def test_a_path_names_an_algorithm_anywhere_a_name_is_taken(bowl):
     assert again.best_loss == res.best_loss  # same seed, same result
     many = cs.optimize_many(bowl, EXAMPLE, seeds=[0, 1], hparams={"radius": [0.1, 0.2]}, budget=320, population=16)
     assert len(many) == 4 and all(np.isfinite(r.best_loss) for r in many)
+
+
+@dataclasses.dataclass(frozen=True)
+class _AsDocumented(optim.Algorithm):
+    """A plug-in written to the documented interface, ``init(self, key, dim)``: no ``morphology``."""
+
+    def init(self, key, dim):
+        return jnp.zeros(dim)
+
+    def ask(self, key, state):
+        X = jnp.clip(state + 0.3 * jax.random.normal(key, (self.require("population"), state.shape[0])), -1, 1)
+        return X, state
+
+    def tell(self, state, X, losses, grads):
+        return X[jnp.argmin(losses)]
+
+
+def test_a_plugin_written_as_documented_runs(bowl):
+    res = cs.optimize(bowl, _AsDocumented(), budget=320, population=16, seed=0)
+    assert np.isfinite(res.best_loss) and res.best_loss < float(bowl.batch_loss(jnp.zeros((1, 6)))[0])
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,7 +3,7 @@
 Every algorithm is a frozen dataclass of *static* choices and numeric
 hyperparameters, with three pure functions over an immutable state pytree::
 
-    state = algo.init(key, dim)                       # one (re)start
+    state = algo.init(key, dim)                       # one (re)start (morphology=: see start)
     X, state = algo.ask(key, state)                   # (population, dim) candidates
     state = algo.tell(state, X, losses, grads)        # grads None unless uses_grad
 
@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import inspect
 import importlib.util
 import itertools
 from dataclasses import dataclass
@@ -34,7 +35,7 @@ import jax.numpy as jnp
 from ..config import coerce
 
 __all__ = ["Algorithm", "register", "make", "names", "hyperparameters", "jitted", "sanitize", "sanitized", "resolve",
-           "evaluation", "check_algorithm",
+           "evaluation", "check_algorithm", "start",
            "ENTRY_POINTS"]
 
 #: the entry-point group through which an installed package registers algorithm names
@@ -328,3 +329,13 @@ def check_algorithm(algo, hparams: dict) -> type[Algorithm]:
     if hparams:
         raise ValueError("pass hyperparameters either in the Algorithm or as keywords, not both")
     return type(algo)
+
+
+def start(algo: Algorithm, key, dim: int, morphology) -> Any:
+    """``algo.init(key, dim)``, with ``morphology=`` (the task's boolean mask of morphology
+    coordinates) for an ``init`` that takes it: the built-in GC-PFO ablations do, a plug-in
+    written as ``init(self, key, dim)`` need not."""
+    params = inspect.signature(algo.init).parameters
+    if "morphology" in params or any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return algo.init(key, dim, morphology=morphology)
+    return algo.init(key, dim)

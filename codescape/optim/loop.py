@@ -42,7 +42,7 @@ from ..tasks.stability import K as STABILITY_K
 from ..tasks.stability import stability as measure_stability
 from . import compiled
 from .archive import Archive, confirmation_points
-from .base import Algorithm, check_algorithm, evaluation, jitted, make
+from .base import Algorithm, check_algorithm, evaluation, jitted, make, start
 from .diagnostics import REGION_COLUMNS, SUMMARY_COLUMNS, summarise
 from .result import Progress, Result
 
@@ -89,7 +89,7 @@ class RunPlan:
     def start(self, restart_idx: int, start_iter: int):
         """``(algorithm, state)`` of restart ``restart_idx`` beginning at iteration ``start_iter``."""
         a = dataclasses.replace(self.base, iterations=self.iterations_from(start_iter))
-        return a, a.init(self.key(1, restart_idx), self.task.dim, morphology=np.asarray(self.task.space.morphology))
+        return a, start(a, self.key(1, restart_idx), self.task.dim, np.asarray(self.task.space.morphology))
 
     def record(self) -> dict:
         base = self.base
