@@ -112,3 +112,29 @@ def test_a_study_grid_whose_settings_do_not_build_is_refused_before_any_cell(tmp
                         "--quiet"])
     assert "--algorithm badgrid:BadGrid: its study grid on locomotion_84 sets {'sigma': -0.5}" in err, err
     assert "sigma must be > 0" in err and not (tmp_path / "s" / "cells").exists()
+
+
+def test_a_path_that_cannot_be_written_and_a_budget_below_one_are_one_line_errors(tmp_path, capsys):
+    (tmp_path / "afile").write_text("not a directory")
+    base = ["optimize", "--task", "locomotion_84", "--algo", "pfo", "--population", "100", "--set", "steps=40",
+            "--quiet", "--no-render"]
+    err = _err(capsys, base + ["--budget", "200", "--out", str(tmp_path / "afile" / "run")])
+    assert err.startswith("codescape: error: ") and "Not a directory" in err and "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1
+    err = _err(capsys, base + ["--budget", "-100", "--out", str(tmp_path / "neg")])
+    assert "budget must be a positive number of loss evaluations, got -100" in err, err
+
+
+def test_a_budget_that_is_not_a_multiple_of_the_population_says_what_it_spends(tmp_path, capsys):
+    from codescape.cli import main
+
+    args = ["optimize", "--task", "locomotion_84", "--algo", "pfo", "--budget", "250", "--population", "100",
+            "--set", "steps=40", "--out", str(tmp_path / "run"), "--quiet", "--no-render"]  # test_optim's programs
+    assert main(args) == 0
+    out, err = capsys.readouterr()
+    assert "budget 250 is not a multiple of the population (100): the run spends 200 evaluations (2 iterations)" in err
+    assert "after 200 evaluations" in out and "diagnostics.csv" in out  # PFO writes its regions' diagnostics
+    args[4], args[-3] = "cma-es", str(tmp_path / "cma")
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "diagnostics.csv" not in out and not (tmp_path / "cma" / "diagnostics.csv").exists()  # no regions

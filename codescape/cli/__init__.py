@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.fn(args) or 0)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, OSError) as e:  # bad input, or a path that cannot be read or written
         print(f"codescape: error: {e}", file=sys.stderr)
         return 2
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -47,6 +48,11 @@ def run(args) -> int:
     out = Path(args.out or f"runs/{task.name}-{args.algo}-seed{args.seed}")
     if RunDir(out).has_checkpoint() and not args.resume:
         raise ValueError(f"{out} holds a run already; pass --resume to continue it or choose another --out")
+    pop = args.population or optim.default_population(task)
+    if args.budget % pop and args.budget > pop:
+        print(f"codescape: budget {args.budget} is not a multiple of the population ({pop}): the run spends "
+              f"{args.budget // pop * pop} evaluations ({args.budget // pop} iteration{'s' * (args.budget // pop != 1)})",
+              file=sys.stderr)
     t0 = time.perf_counter()
     res = optim.optimize(
         task, args.algo, budget=args.budget, seed=args.seed, population=args.population,
@@ -67,7 +73,8 @@ def run(args) -> int:
               + f"), {res.refused_moves} moves refused (not finite)")
     print(f"wrote {out}/config.json (configuration, seed, versions), {out}/history.csv (one row per iteration),")
     print(f"      {out}/best.npz (x: best confirmed design in [-1, 1]^{task.dim}, loss in float64, found_loss),")
-    print(f"      {out}/diagnostics.csv (per region, GC-PFO/PFO), {out}/checkpoint.npz (for --resume)")
+    print(f"      {out}/diagnostics.csv (per region, GC-PFO/PFO), {out}/checkpoint.npz (for --resume)"
+          if (out / "diagnostics.csv").exists() else f"      {out}/checkpoint.npz (for --resume)")
     if not args.no_render and np.all(np.isfinite(res.best_x)):
         from ..render import render
 

@@ -144,6 +144,8 @@ def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_
     population = population if population is not None else own
     population = int(population if population is not None else default_population(task))
     budget = int(100 * population if budget is None else budget)
+    if budget < 1:
+        raise ValueError(f"budget must be a positive number of loss evaluations, got {budget}")
     if budget < population:
         raise ValueError(f"budget ({budget}) is below one population ({population} evaluations per iteration)")
     if patience < 1 or max_restart_iterations < 1:
