@@ -134,7 +134,36 @@ def test_a_budget_that_is_not_a_multiple_of_the_population_says_what_it_spends(t
     out, err = capsys.readouterr()
     assert "budget 250 is not a multiple of the population (100): the run spends 200 evaluations (2 iterations)" in err
     assert "after 200 evaluations" in out and "diagnostics.csv" in out  # PFO writes its regions' diagnostics
+    err = _err(capsys, args)  # the same command again: one line that offers the ways on
+    assert "holds a run already; pass --resume to continue it, --overwrite to start again in it" in err, err
+    assert f"--out {tmp_path / 'run-2'}" in err and len(err.strip().splitlines()) == 1
+    (tmp_path / "run" / "stale.txt").write_text("from the run before")
+    assert main(args + ["--overwrite"]) == 0 and not (tmp_path / "run" / "stale.txt").exists()
+    assert "after 200 evaluations" in capsys.readouterr().out
+    assert "pass one" in _err(capsys, args + ["--overwrite", "--resume"])
     args[4], args[-3] = "cma-es", str(tmp_path / "cma")
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "diagnostics.csv" not in out and not (tmp_path / "cma" / "diagnostics.csv").exists()  # no regions
+
+
+def test_every_option_of_every_subcommand_says_what_it_does_and_its_default():
+    import argparse
+
+    from codescape.cli import SUBCOMMANDS, build_parser
+
+    parser = build_parser()
+    subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    for name in SUBCOMMANDS:
+        p = subs[name]
+        text = p.format_help()
+        for a in p._actions:
+            if isinstance(a, argparse._HelpAction):
+                continue
+            assert a.help, f"codescape {name} {a.option_strings or a.dest} has no help text"
+            if a.option_strings and a.default not in (None, False, [], argparse.SUPPRESS) and a.default is not False:
+                flat = " ".join(text.split())
+                assert f"default: {a.default}" in flat or "default" in a.help, (name, a.dest)
+    flat = " ".join(subs["optimize"].format_help().split())
+    assert "--seed SEED random seed: the same seed gives the same run (default: 0)" in flat
+    assert "(default: 5)" in flat and "(default: 25000)" in flat

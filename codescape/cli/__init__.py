@@ -34,6 +34,20 @@ def _unavailable(name: str, error: BaseException):
     return run
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default, unless the help says it already or there is
+    none worth saying (no value, a flag that is off, an empty list)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if (not action.option_strings or "default" in text or default is None or default is False
+                or default == [] or default is argparse.SUPPRESS
+                or isinstance(action, argparse._HelpAction)):
+            return text
+        return f"{text} (default: {default})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="codescape", description="Robot co-design: tasks, optimisers, landscape analysis.")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -45,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
             s.add_argument("rest", nargs=argparse.REMAINDER)
             s.set_defaults(fn=_unavailable(name, e))
             continue
-        mod.add_parser(sub.add_parser(name, help=help_, description=help_))
+        mod.add_parser(sub.add_parser(name, help=help_, description=help_, formatter_class=HelpFormatter))
     return p
 
 

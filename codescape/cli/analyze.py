@@ -12,11 +12,11 @@ def add_parser(p):
     p.add_argument("--regions", type=int, default=1000, help="regions = PFO iterations (paper: 1000)")
     p.add_argument("--samples", type=int, default=None, help="points per region (default: the task's; paper: 100/200/250/350)")
     p.add_argument("--sigma", type=float, default=None, help="sampling std in box units (default: the task's; paper: 0.2)")
-    p.add_argument("--population", type=int, default=None, help="PFO candidates per iteration")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--population", type=int, default=None, help="PFO candidates per iteration (default: the task's)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the PFO trajectory and the sampling")
     add_set(p)
     p.add_argument("--out", default=None, help="directory (default runs/analysis-<task>-seed<seed>); reruns resume")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(fn=run)
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -17,18 +18,29 @@ def add_parser(p):
     add_task(p)
     p.add_argument("--algo", default="gc-pfo", help=f"algorithm: {', '.join(names())}, or a path "
                                                     "module.path:ClassName")
-    p.add_argument("--budget", type=int, default=25_000, help="loss evaluations (default 25000)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--budget", type=int, default=25_000,
+                   help="loss evaluations (whole iterations of the population are spent)")
+    p.add_argument("--seed", type=int, default=0, help="random seed: the same seed gives the same run")
     p.add_argument("--population", type=int, default=None,
                    help="candidates per iteration (default: the task's, 250 for locomotion_84, else 500)")
     add_set(p, help="an algorithm hyperparameter (sigma=0.1) or a task configuration key (steps=400); repeatable")
     p.add_argument("--restarts", action="store_true", help="restart on stagnation (10 iterations) or after 250 iterations")
     p.add_argument("--out", default=None, help="output directory (default runs/<task>-<algo>-seed<seed>)")
     p.add_argument("--resume", action="store_true", help="continue a killed run from its checkpoint in --out")
-    p.add_argument("--checkpoint-every", type=int, default=5)
+    p.add_argument("--overwrite", action="store_true", help="start again in an --out that holds a run (its files are deleted)")
+    p.add_argument("--checkpoint-every", type=int, default=5,
+                   help="iterations between checkpoints (a killed run loses at most these)")
     p.add_argument("--no-render", action="store_true", help="skip rendering the best design")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(fn=run)
+
+
+def _fresh(out: Path) -> Path:
+    """The first of ``out-2``, ``out-3``, ... that does not exist yet."""
+    i = 2
+    while out.with_name(f"{out.name}-{i}").exists():
+        i += 1
+    return out.with_name(f"{out.name}-{i}")
 
 
 def run(args) -> int:
@@ -46,9 +58,14 @@ def run(args) -> int:
         valid_hp = sorted(set(optim.hyperparameters(args.algo)) - {"population", "iterations"})
         raise ValueError(f"{e}; or an algorithm hyperparameter of {args.algo}: {', '.join(valid_hp)}") from None
     out = Path(args.out or f"runs/{task.name}-{args.algo}-seed{args.seed}")
+    if args.resume and args.overwrite:
+        raise ValueError("--resume continues the run in --out and --overwrite deletes it; pass one")
     if RunDir(out).has_checkpoint() and not args.resume:
-        raise ValueError(f"{out} holds a run already; pass --resume to continue it or choose another --out")
-    pop = args.population or optim.default_population(task)
+        if not args.overwrite:
+            raise ValueError(f"{out} holds a run already; pass --resume to continue it, --overwrite to start again "
+                             f"in it, or choose another --out (e.g. --out {_fresh(out)})")
+        shutil.rmtree(out)
+    pop = args.population or optim.default_population(task, optim.make(args.algo, **hp))
     if args.budget % pop and args.budget > pop:
         print(f"codescape: budget {args.budget} is not a multiple of the population ({pop}): the run spends "
               f"{args.budget // pop * pop} evaluations ({args.budget // pop} iteration{'s' * (args.budget // pop != 1)})",

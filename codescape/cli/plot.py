@@ -6,12 +6,12 @@ from pathlib import Path
 
 
 def add_parser(p):
-    p.add_argument("dirs", nargs="+")
+    p.add_argument("dirs", nargs="+", help="analysis directories (written by `codescape analyze`)")
     p.add_argument("--out", default=None, help="figure directory (default <first dir>/figures)")
-    p.add_argument("--bins", type=int, default=10)
+    p.add_argument("--bins", type=int, default=10, help="equal-width quality bins of the dimensionality and coupling plots")
     p.add_argument("--grid", type=int, default=50, help="slice grid points per axis (paper: 50)")
-    p.add_argument("--span", type=float, default=1.0, help="eigenvector slice half-width in box units")
-    p.add_argument("--no-slices", action="store_true")
+    p.add_argument("--span", type=float, default=1.0, help="half-width of the eigenvector slices, in box units")
+    p.add_argument("--no-slices", action="store_true", help="skip the 2-D loss slices (the slowest figures)")
     p.set_defaults(fn=run)
 
 

@@ -10,8 +10,8 @@ def add_parser(p):
     p.add_argument("--design", required=True, help="design file (.npz with 'x', .npy, .json, .txt)")
     p.add_argument("--out", default="robot.gif", help=".gif (animation) or .png / .pdf / .svg (still)")
     add_set(p)
-    p.add_argument("--fps", type=int, default=30)
-    p.add_argument("--frames", type=int, default=120)
+    p.add_argument("--fps", type=int, default=30, help="frames per second of a GIF")
+    p.add_argument("--frames", type=int, default=120, help="frames drawn, spread evenly over the rollout")
     p.set_defaults(fn=run)
 
 
