@@ -236,7 +236,9 @@ def sample_regions(
     n_samples = int(n_samples or default_samples(task))
     if n_samples < 2:
         raise ValueError(f"n_samples must be >= 2, got {n_samples}")
-    population = int(population or task.info.population)
+    from ..optim.loop import default_population
+
+    population = int(population or default_population(task, "pfo"))
     pfo_hparams = dict(pfo_hparams or {})
     record = {
         "task": task.name,
@@ -285,7 +287,7 @@ def _trajectory(task, out, n_regions, population, seed, pfo_hparams, compiled_lo
         best_l.append(float(L[j]))
 
     optimize(task, "pfo", budget=n_regions * population, seed=seed, population=population,
-             callback=keep, confirm=False, compiled_loop=compiled_loop, **pfo_hparams)
+             callback=keep, confirm=False, compiled_loop=compiled_loop, progress=False, **pfo_hparams)
     means, pfo_losses = np.stack(best_x), np.asarray(best_l)
     if means_file is not None:
         cio.save_npz(means_file, means=means, losses=pfo_losses)

@@ -26,6 +26,7 @@ import importlib
 import inspect
 import importlib.util
 import itertools
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -35,7 +36,7 @@ import jax.numpy as jnp
 from ..config import coerce
 
 __all__ = ["Algorithm", "register", "make", "names", "hyperparameters", "jitted", "sanitize", "sanitized", "resolve",
-           "evaluation", "check_algorithm", "start",
+           "evaluation", "check_algorithm", "start", "default_population",
            "ENTRY_POINTS"]
 
 #: the entry-point group through which an installed package registers algorithm names
@@ -114,6 +115,12 @@ class Algorithm:
 
     def validate(self):
         """Check hyperparameters; raise ValueError naming the valid range."""
+
+    def population_for(self, dim: int) -> int:
+        """Candidates per iteration on a task that fixes none (a custom task's ``TaskInfo``
+        without ``population``): CMA-ES's rule ``4 + floor(3 ln dim)`` (Hansen 2016), which the
+        algorithms without a rule of their own share; a subclass with one overrides it."""
+        return 4 + int(3 * math.log(max(int(dim), 1)))
 
     def require(self, field_name: str) -> int:
         """``population`` or ``iterations``, which must be set by now."""
@@ -260,19 +267,49 @@ def _checked(cls, where: str) -> type[Algorithm]:
     return cls
 
 
-def _from_path(spec: str) -> type[Algorithm]:
-    """The class ``module.path:ClassName`` names, imported on use."""
+def _import(module: str):
+    """The module ``module`` names: an importable one, one of the directory the command runs in,
+    one of the clone codescape is installed from (its ``examples/``), or a file ``path/to/file.py``."""
     import os
     import sys
+    from pathlib import Path
 
-    module, _, attr = spec.partition(":")
+    if module.endswith(".py"):
+        path = Path(module).expanduser().resolve()
+        if not path.is_file():
+            raise FileNotFoundError(f"no file {path}")
+        import hashlib
+
+        name = f"codescape_plugin_{path.stem}_{hashlib.sha1(str(path).encode()).hexdigest()[:12]}"
+        if name not in sys.modules:
+            spec = importlib.util.spec_from_file_location(name, path)
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules[name] = mod  # dataclasses look their module up while the class is built
+            try:
+                spec.loader.exec_module(mod)
+            except BaseException:
+                del sys.modules[name]
+                raise
+        return sys.modules[name]
+    top = module.split(".")[0]
+    if importlib.util.find_spec(top) is None:
+        clone = str(Path(__file__).resolve().parents[2])  # the clone's root, for an install from one
+        for where in (os.getcwd(), clone):
+            if (Path(where) / top).exists() or (Path(where) / f"{top}.py").exists():
+                if where not in sys.path:
+                    sys.path.append(where)
+                break
+    return importlib.import_module(module)
+
+
+def _from_path(spec: str) -> type[Algorithm]:
+    """The class ``module.path:ClassName`` (or ``path/to/file.py:ClassName``) names, imported on use."""
+    module, _, attr = spec.rpartition(":") if spec.count(":") > 1 else spec.partition(":")
     if not module or not attr:
-        raise ValueError(f"algorithm {spec!r}: a path is 'module.path:ClassName'")
-    if importlib.util.find_spec(module.split(".")[0]) is None and os.getcwd() not in sys.path:
-        sys.path.append(os.getcwd())  # a module of the directory the command runs in (examples/...)
+        raise ValueError(f"algorithm {spec!r}: a path is 'module.path:ClassName' or 'path/to/file.py:ClassName'")
     try:
-        obj = importlib.import_module(module)
-    except Exception as e:  # an ImportError, or the module's own error
+        obj = _import(module)
+    except Exception as e:  # an ImportError, a missing file, or the module's own error
         raise ValueError(f"algorithm {spec!r}: module {module!r} does not import ({type(e).__name__}: {e})") from None
     for part in attr.split("."):
         if not hasattr(obj, part):
@@ -314,6 +351,17 @@ def make(name: str, **hparams) -> Algorithm:
     if unknown:
         raise ValueError(f"unknown hyperparameter(s) {unknown} for {name}; valid: {', '.join(fields)}")
     return cls(**{k: coerce(fields[k], v) for k, v in hparams.items()})
+
+
+def default_population(task, algo: Algorithm | str | None = None) -> int:
+    """Candidates per iteration: the task's ``info.population`` (the paper: 250 for
+    Locomotion_84, 500 otherwise); on a task that fixes none (a custom task by default), the
+    algorithm's own rule for the task's dimension (:meth:`Algorithm.population_for`: CMA-ES's
+    ``4 + floor(3 ln n)`` for most, 5 regions of ``particles`` for GC-PFO)."""
+    if task.info.population is not None:
+        return int(task.info.population)
+    algo = make(algo) if isinstance(algo, str) else (algo or Algorithm())
+    return int(algo.population_for(task.dim))
 
 
 def check_algorithm(algo, hparams: dict) -> type[Algorithm]:

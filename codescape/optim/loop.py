@@ -42,7 +42,7 @@ from ..tasks.stability import K as STABILITY_K
 from ..tasks.stability import stability as measure_stability
 from . import compiled
 from .archive import Archive, confirmation_points
-from .base import Algorithm, check_algorithm, evaluation, jitted, make, start
+from .base import Algorithm, check_algorithm, default_population, evaluation, jitted, make, start
 from .diagnostics import REGION_COLUMNS, SUMMARY_COLUMNS, summarise
 from .result import Progress, Result
 
@@ -52,12 +52,6 @@ HISTORY_COLUMNS = [
     "iteration", "evaluations", "best_loss", "iter_best_loss", "iter_mean_loss", "restart", "wall_time",
     "confirmed_best_loss", *SUMMARY_COLUMNS,
 ]
-
-
-def default_population(task: Task) -> int:
-    """Candidates per iteration: the task's ``info.population`` (the paper: 250 for
-    Locomotion_84, 500 otherwise)."""
-    return int(task.info.population)
 
 
 @dataclass(frozen=True)
@@ -142,7 +136,9 @@ def _plan(task, algo, budget, seed, population, restarts, patience, max_restart_
     if population is not None and own is not None and int(own) != int(population):
         raise ValueError(f"population={population} and the algorithm's population={own} differ; set one")
     population = population if population is not None else own
-    population = int(population if population is not None else default_population(task))
+    if population is None:
+        population = default_population(task, algo if not isinstance(algo, str) else make(algo, **hparams))
+    population = int(population)
     budget = int(100 * population if budget is None else budget)
     if budget < 1:
         raise ValueError(f"budget must be a positive number of loss evaluations, got {budget}")
@@ -310,7 +306,7 @@ def optimize(
     out: str | Path | None = None,
     resume: bool = False,
     checkpoint_every: int = 5,
-    progress: bool = False,
+    progress: bool = True,
     callback: Callable[[dict, np.ndarray, np.ndarray], Any] | None = None,
     stop_after: int | None = None,
     confirm: bool = True,
@@ -334,7 +330,7 @@ def optimize(
         the checkpoint (all written atomically).
       resume: continue from the checkpoint in ``out`` if there is one.
       checkpoint_every: iterations between checkpoints.
-      progress: print a progress bar to stderr.
+      progress: print a progress bar to stderr (default; ``False``: silent).
       callback: called as ``callback(row, X, losses)`` after every iteration with
         its history row, the evaluated (clipped) candidates ``(population, dim)``
         and their losses (numpy arrays).

@@ -38,7 +38,7 @@ def run_name(seed: int, hp: dict) -> str:
 
 @with_blas_threads
 def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budget: int | None = None, *,
-                  population: int | None = None, out=None, checkpoint_every: int = 5, progress: bool = False,
+                  population: int | None = None, out=None, checkpoint_every: int = 5, progress: bool = True,
                   confirm: bool = True, archive_size: int = 16, compiled_loop: bool = True,
                   **fixed) -> list[Result]:
     """Run ``seeds x product(hparams values)`` independent runs of ``algo`` as one program.

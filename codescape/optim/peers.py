@@ -105,6 +105,10 @@ class _SubspaceES(Algorithm):
                              "and one antithetic pair)" if self.samples_offset else
                              f"{self.name}: population must be at least 2 (one antithetic pair)")
 
+    def population_for(self, dim: int) -> int:
+        """CMA-ES's rule rounded up to whole antithetic pairs, plus the mean's evaluation (Guided ES)."""
+        return self.samples_offset + 2 * -(-super().population_for(dim) // 2)
+
     def _samples(self) -> int:
         """The antithetic samples of each ask: the even part of the population past the mean; an
         odd remainder is one more evaluation of the mean (without a gradient), which teaches nothing."""

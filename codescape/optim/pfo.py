@@ -116,11 +116,9 @@ class PFOState:
       hp: numeric hyperparameters, and the planned ``iterations`` of the schedules.
       morph: ``(n,)`` bool morphology mask (used by the no-P3 ablation).
       key: PRNG key for resampling and moves, split at every ``tell``.
-      diag: per-region diagnostics of the last ``tell``, each ``(R,)``
-        (``DIAGNOSTICS``; see :meth:`GCPFO.diagnostics`).
-      extra: what the options beyond the paper carry between iterations (empty for the literal
-        algorithm): ``cov`` ``(R, n)`` (``selection_cov``), ``m``, ``v`` ``(R, P, n)`` and
-        ``count`` ``(R, P)`` (``momentum``).
+      diag: per-region diagnostics of the last ``tell``, each ``(R,)`` (:meth:`GCPFO.diagnostics`).
+      extra: what the options beyond the paper carry (empty for the literal algorithm): ``cov``
+        ``(R, n)`` (``selection_cov``), ``m``, ``v`` ``(R, P, n)``, ``count`` ``(R, P)`` (``momentum``).
     """
 
     x: jax.Array
@@ -238,6 +236,10 @@ class GCPFO(Algorithm):
                              f"{self.chaos_trust}, {self.momentum}, {self.selection_cov}")
         if not self.uses_grad and (self.chaos_trust or self.momentum):
             raise ValueError(f"{self.name} uses no gradients: chaos_trust and momentum must be 0")
+
+    def population_for(self, dim: int) -> int:
+        """Where a task fixes none: 5 regions of ``particles`` (the paper's Locomotion_84, 250 = 5 x 50)."""
+        return 5 * int(self.particles)
 
     @property
     def regions(self) -> int:

@@ -82,22 +82,38 @@ class Result:
 
 
 class Progress:
-    """A one-line progress bar on stderr: evaluations, best loss, rate, ETA."""
+    """A one-line progress bar on stderr: evaluations, best loss, rate, ETA.
 
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.enabled, self.t0 = total, enabled, time.perf_counter()
+    The rate and the ETA are measured from the first update on, so the first step's compile
+    does not count in them; until a second update there is no rate, and the bar says so. The
+    line is redrawn at most every ``every`` seconds (and at the end)."""
+
+    def __init__(self, total: int, enabled: bool, every: float = 0.5):
+        self.total, self.enabled, self.t0, self.every = total, enabled, time.perf_counter(), every
+        self.first: tuple[float, int] | None = None  # (time, evaluations) of the first update
+        self.drawn = -math.inf
+
+    def rate(self, evals: int, now: float) -> float | None:
+        """Evaluations per second since the first update (None before a second one)."""
+        if self.first is None:
+            self.first = (now, evals)
+            return None
+        t1, e1 = self.first
+        return (evals - e1) / (now - t1) if now > t1 and evals > e1 else None
 
     def update(self, evals: int, best: float, it: int):
         if not self.enabled:
             return
-        el = time.perf_counter() - self.t0
-        rate = evals / el if el > 0 else 0.0
+        now = time.perf_counter()
+        rate = self.rate(evals, now)
+        if now - self.drawn < self.every and evals < self.total:
+            return
+        self.drawn = now
         frac = evals / self.total
         bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        eta = (self.total - evals) / rate if rate > 0 else float("nan")
-        sys.stderr.write(
-            f"\r[{bar}] {evals}/{self.total} evals  it {it}  best {best:.5g}  {rate:,.0f} evals/s  eta {eta:.0f}s "
-        )
+        speed = (f"{rate:,.0f} evals/s  eta {(self.total - evals) / rate:.0f}s" if rate else
+                 f"first step {now - self.t0:.0f}s (compile included)")
+        sys.stderr.write(f"\r[{bar}] {evals}/{self.total} evals  it {it}  best {best:.5g}  {speed} ")
         sys.stderr.flush()
 
     def close(self):

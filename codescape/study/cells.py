@@ -244,7 +244,7 @@ def _optimize(cell: Cell, d: Path, root: Path) -> dict:
 
     res = optimize(task, cell.algo, budget=cell.budget, seed=cell.seed, population=cell.population,
                    restarts=cell.restarts, out=d, resume=True, callback=keep if cell.keep else None,
-                   confirm_points=cell.confirm_points, compiled_loop=False, **cell.hparams)
+                   confirm_points=cell.confirm_points, compiled_loop=False, progress=False, **cell.hparams)
     if cell.keep:
         _save_explored(explored, kept)
     return result_of(res)

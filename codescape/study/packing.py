@@ -112,7 +112,7 @@ def run_pack(cell: Cell, d: Path, root: Path) -> dict:
     runs_dir = d / "runs"
     results = optimize_many(task, cell.algo, seeds=cell.extra["seeds"], hparams=cell.extra["values"] or None,
                             budget=cell.budget, population=cell.population, out=runs_dir,
-                            compiled_loop=False, **cell.hparams)
+                            compiled_loop=False, progress=False, **cell.hparams)
     from ..optim.many import run_name
 
     ids = []

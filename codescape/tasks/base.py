@@ -32,7 +32,8 @@ class TaskInfo:
 
     Attributes:
       population: default candidates per search iteration (the paper: 250 for
-        Locomotion_84, 500 otherwise).
+        Locomotion_84, 500 otherwise); None (a custom task's default): each algorithm's own
+        rule for the dimension (``Algorithm.population_for``).
       region_samples: points per region of the landscape analysis (the paper's
         N; None: ``max(100, ceil(1.25 dim))``, more samples than dimensions).
       region_sigma: standard deviation of a region's Gaussian in box units.
@@ -42,7 +43,7 @@ class TaskInfo:
         ``tasks.make(name, **task.info.small)``.
     """
 
-    population: int = 500
+    population: int | None = None
     region_samples: int | None = None
     region_sigma: float = 0.2
     description: str = ""
@@ -239,33 +240,53 @@ def confirm(task: Task, X) -> np.ndarray:
     return task.confirm(X)
 
 
+#: what a custom task's loss receives: the normalised box, or the space's physical units
+UNITS = ("box", "physical")
+
+
 class CustomTask(Task):
     """A user's own JAX loss as a task (see :func:`custom`)."""
 
     def __init__(self, loss: Callable, space: DesignSpace, name: str = "custom", worst_loss=None,
-                 info: TaskInfo | None = None):
+                 info: TaskInfo | None = None, units: str = "box"):
         if not callable(loss):
             raise TypeError("loss must be a callable x -> scalar")
         if not isinstance(space, DesignSpace):
             raise TypeError("space must be a codescape.tasks.DesignSpace")
+        if units not in UNITS:
+            raise ValueError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
         self._user_loss = loss
+        self.units = units
         self.space = space
         self.name = name
         self.worst_loss = worst_loss
         self.info = info or TaskInfo()
 
     def _batch_loss(self, X):
+        if self.units == "physical":
+            X = self.space.to_physical(X)
         return jax.vmap(self._user_loss)(X)
 
 
 def custom(loss: Callable, space: DesignSpace, name: str = "custom", worst_loss=None,
-           info: TaskInfo | None = None) -> Task:
-    """Wrap ``loss(x) -> scalar`` (``x`` of shape ``(dim,)`` in ``[-1, 1]^dim``) as a task.
+           info: TaskInfo | None = None, units: str = "box") -> Task:
+    """Wrap ``loss(x) -> scalar`` as a task over ``space``.
 
-    ``loss`` must be a pure JAX function; it is vmapped for the batched paths.
-    ``info`` sets the defaults optimisers and the analysis use (:class:`TaskInfo`).
+    Every search in codescape works in the normalised box ``[-1, 1]^dim``, and a design it
+    returns (``Result.best_x``, ``best.npz``) is in the box; ``space.to_physical(x)`` maps one
+    to the space's units (``lower`` at -1, ``upper`` at +1). ``units`` says what ``loss``
+    receives: ``"box"`` (default) the normalised ``x`` itself, ``"physical"`` the design in the
+    space's units, ``space.to_physical(x)``, so a loss written in its own units is searched over
+    ``[lower, upper]`` as written.
+
+    ``loss`` must be a pure JAX function of one design ``(dim,)``; it is vmapped for the batched
+    paths. ``info`` sets the defaults optimisers and the analysis use (:class:`TaskInfo`; its
+    ``population`` is None by default, so each algorithm takes its own rule for ``dim``).
+
+    Raises:
+      ValueError: for ``units`` other than ``"box"`` or ``"physical"``.
     """
-    return CustomTask(loss, space, name=name, worst_loss=worst_loss, info=info)
+    return CustomTask(loss, space, name=name, worst_loss=worst_loss, info=info, units=units)
 
 
 # ------------------------------------------------------------------ registry
