@@ -171,3 +171,19 @@ def test_the_documents_are_rendered_from_a_summary_alone(hand_made, tmp_path):
     assert "| locomotion_84 | Adam | > 10x (never) | 0/3 |" in md
     s["benchmark"][T]["margin"].update(margin=0.123, minus_paper_points=-16.7)  # a section shows what the summary says
     assert f"| {T} | 50.0% | GA -25.0% | 12.3% | 433.3% (next best GA) | 29% (GA) | -16.7 points |" in markdown(render(s))
+
+
+@pytest.mark.parametrize("summary, reading", [
+    (FIXTURE / "summary.json", "the 'smoke' scale (B = 48 evaluations per run, 1 seed) is a plumbing check"),
+    (Path("docs/results/laptop/summary.json"), "the 'laptop' scale (B = "),
+    (Path("docs/results/paper-locomotion/summary.json"), "runs the paper's tasks at the paper's sizes"),
+])
+def test_every_report_opens_with_what_its_scale_can_show_and_defines_its_headline_terms(summary, reading):
+    md = markdown(render(cio.load_json(Path(__file__).parents[1] / summary)))
+    first = md.split("\n\n")[1]
+    assert first.startswith("What this report can show: ") and reading in first, first
+    if "laptop" in str(summary):
+        assert "is the study reduced" in first and "cannot confirm or refute the paper's numbers" in first
+    head = md[md.index("## Headline"):]
+    assert head.index("An algorithm's improvement is (L_init - L) / |L_init|") < head.index("| task |")
+    assert "on an edge when" in head[:head.index("| task |")]

@@ -30,6 +30,7 @@ def render(s: dict, figs: dict | None = None, root: Path | None = None) -> Doc:
     figs, sc, parts = figs or {}, from_record(s["configuration"]["scale"]), set(s["parts"])
     doc = Doc(Path(root or "."))
     doc.h(1, f"Scale: {sc.name} — codescape study report")
+    ov.scope(doc, s, sc)
     ov.progress(doc, s)
     bm.headline(doc, s, sc)
     ov.overview(doc, s, sc)

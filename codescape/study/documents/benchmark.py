@@ -44,6 +44,11 @@ def headline(doc: Doc, s: dict, sc: Scale):
     if not s.get("benchmark"):
         return
     doc.h(2, _HEAD)
+    doc.p("An algorithm's improvement is (L_init - L) / |L_init|: how far its mean confirmed best loss L over the "
+          "seeds falls below L_init, the mean loss of designs drawn from the common initial distribution. GC-PFO's "
+          "margin is (its improvement - the next best's) / |the next best's|, in per cent: positive where GC-PFO "
+          "leads, negative where the next best baseline does. A tuned baseline's selection is on an edge when the "
+          "value it selects is still the first or last of its grid after the grid was extended past that edge.")
     doc.table(["task", "GC-PFO improvement", "next best (improvement)", "margin (ours)",
                "margin on the moved copies' medians", "margin (paper)", "ours - paper"], _margin_rows(s))
     if "margin_mean" not in s:

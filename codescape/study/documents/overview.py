@@ -10,7 +10,33 @@ from ..scales import Scale
 from ..summary.provenance import MINUTE_GROUPS
 from .doc import Doc
 
-__all__ = ["progress", "overview", "compute", "failed", "provenance"]
+__all__ = ["scope", "progress", "overview", "compute", "failed", "provenance"]
+
+#: below this budget per run, or with one seed, a study checks the plumbing, not the algorithms
+PLUMBING_BUDGET = 1000
+
+
+def scope(doc: Doc, s: dict, sc: Scale):
+    """One plain sentence, first: what a study at this scale can show and what it cannot."""
+    from ..scales import PAPER
+
+    tasks = s["tasks"]
+    budgets = sorted({int(sc.budget[t]) for t in tasks})
+    sizes = f"B = {' to '.join(f'{b:,}' for b in dict.fromkeys([budgets[0], budgets[-1]]))} evaluations per run, " \
+            f"{len(sc.seeds)} seed{'s' if len(sc.seeds) != 1 else ''}"
+    reduced = [t for t in tasks if sc.tasks.get(t) or sc.budget[t] < PAPER.budget.get(t, 0)]
+    if budgets[0] < PLUMBING_BUDGET or len(sc.seeds) < 2:
+        doc.p(f"What this report can show: the '{sc.name}' scale ({sizes}) is a plumbing check. It shows that every "
+              "part of the study runs end to end and computes its numbers as docs/study.md defines them; at these "
+              "sizes its margins and rankings are noise, not findings about the algorithms.")
+    elif reduced:
+        doc.p(f"What this report can show: the '{sc.name}' scale ({sizes}) is the study reduced (shorter tasks or "
+              f"smaller budgets on {', '.join(reduced)}). Its rankings and margins are measured, over every seed, on "
+              "these reduced problems; they cannot confirm or refute the paper's numbers, which were taken on the "
+              "full tasks at B = 50,000.")
+    else:
+        doc.p(f"What this report can show: the '{sc.name}' scale runs the paper's tasks at the paper's sizes ({sizes}), "
+              "so its margins can be set beside the paper's; each rests on these seeds and on the paper's time step.")
 
 
 def progress(doc: Doc, s: dict):
