@@ -148,6 +148,30 @@ def test_the_study_declarations_are_the_algorithms_own():
     assert Plain.study_grid(sc, "locomotion_84") == [({}, None)]  # nothing declared: its own defaults
 
 
+def test_each_algorithm_declares_its_role_label_colour_and_rank_and_the_study_asks_the_registry():
+    from codescape.optim.base import ROLES
+    from codescape.study import names, plan, store, variant
+
+    cls = [optim.resolve(n) for n in optim.names()]
+    assert all(c.role in ROLES and c.label and c.colour for c in cls)
+    assert [c.rank for c in cls] == sorted({c.rank for c in cls})  # distinct, in the listing's order
+    assert plan.BASELINES == ("sgd", "adam", "cma-es", "ga") and plan.VARIANTS == ("gc-pfo+",)
+    assert plan.ALGORITHMS == ("gc-pfo", "pfo", "gc-pfo+", "sgd", "adam", "cma-es", "ga")
+    assert plan.ABLATIONS == ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
+    assert variant.PRESETS == ("gc-pfo+", "gc-pfo++") and optim.names("peer") == ["guided-es", "sep-cma-es", "asebo"]
+    assert names.label("cma-es@paper-locomotion") == "CMA-ES (paper-locomotion selection)"
+    assert names.label(EXAMPLE) == EXAMPLE and names.colour(EXAMPLE) is None  # nothing imported to name it
+
+    @dataclasses.dataclass(frozen=True)
+    class Mine(optim.GCPFO):  # a plug-in built on GC-PFO is not GC-PFO to the report
+        pass
+
+    assert (Mine.role, Mine.label, Mine.colour, Mine.in_study) == ("plug-in", None, None, False)
+    assert store._gc_family("gc-pfo-no-p3") and store._gc_family("pfo") and not store._gc_family("cma-es")
+    with pytest.raises(ValueError, match="valid roles: method, ablation"):
+        optim.names("baselines")
+
+
 def test_bad_algorithms_for_a_study_are_clear_errors_that_write_nothing(tmp_path):
     copy = tmp_path / "store"
     shutil.copytree(FIXTURE, copy)

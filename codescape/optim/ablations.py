@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .base import register
+from .registry import register
 from .covariance import bias
 from .pfo import GCPFO, PFOState
 
@@ -31,6 +31,10 @@ class GCPFONoP2(GCPFO):
     """
 
     name: ClassVar[str] = "gc-pfo-no-p2"
+    role: ClassVar[str] = "ablation"
+    label: ClassVar[str] = "GC-PFO w/o P2"
+    colour: ClassVar[str] = "tab:brown"
+    rank: ClassVar[float] = 2
     k_from: str = "n"
 
     def validate(self):
@@ -57,6 +61,10 @@ class GCPFONoP3(GCPFO):
     masked). Needs the task's morphology mask (the loop passes it to ``init``)."""
 
     name: ClassVar[str] = "gc-pfo-no-p3"
+    role: ClassVar[str] = "ablation"
+    label: ClassVar[str] = "GC-PFO w/o P3"
+    colour: ClassVar[str] = "tab:pink"
+    rank: ClassVar[float] = 3
     after: int = 20
 
     def init(self, key, dim: int, morphology=None) -> PFOState:

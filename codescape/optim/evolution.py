@@ -34,7 +34,8 @@ import jax
 import jax.numpy as jnp
 from evosax.algorithms import CMA_ES, SimpleGA
 
-from .base import Algorithm, register
+from .base import Algorithm
+from .registry import register
 
 __all__ = ["CMAES", "GA", "EvoState", "evosax_strategy"]
 
@@ -101,6 +102,11 @@ class CMAES(_Evosax):
     """``evosax.algorithms.CMA_ES`` with ``std_init = sigma``."""
 
     name: ClassVar[str] = "cma-es"
+    role: ClassVar[str] = "baseline"
+    label: ClassVar[str] = "CMA-ES"
+    colour: ClassVar[str] = "tab:blue"
+    in_study: ClassVar[bool] = True
+    rank: ClassVar[float] = 8
     strategy: ClassVar[type] = CMA_ES  # evosax's class (Sep-CMA-ES, optim/peers.py, is the same wrapper)
 
     def _es(self, dim):
@@ -132,6 +138,11 @@ class GA(_Evosax):
     """``evosax.algorithms.SimpleGA`` with a constant mutation std ``sigma``."""
 
     name: ClassVar[str] = "ga"
+    role: ClassVar[str] = "baseline"
+    label: ClassVar[str] = "GA"
+    colour: ClassVar[str] = "tab:purple"
+    in_study: ClassVar[bool] = True
+    rank: ClassVar[float] = 9
 
     def _es(self, dim, sigma):
         return SimpleGA(population_size=self.require("population"), solution=jnp.zeros(dim), std_schedule=lambda _: sigma)

@@ -17,7 +17,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from .base import Algorithm, register
+from .base import Algorithm
+from .registry import register
 
 __all__ = ["SGD", "Adam", "GradState"]
 
@@ -73,6 +74,11 @@ class SGD(_OptaxBaseline):
     """``optax.sgd`` with momentum (default 0.9)."""
 
     name: ClassVar[str] = "sgd"
+    role: ClassVar[str] = "baseline"
+    label: ClassVar[str] = "SGD"
+    colour: ClassVar[str] = "tab:green"
+    in_study: ClassVar[bool] = True
+    rank: ClassVar[float] = 6
     numeric: ClassVar[tuple[str, ...]] = ("learning_rate", "momentum")
     momentum: float = 0.9
 
@@ -91,6 +97,11 @@ class Adam(_OptaxBaseline):
     """``optax.adam`` with its default betas."""
 
     name: ClassVar[str] = "adam"
+    role: ClassVar[str] = "baseline"
+    label: ClassVar[str] = "Adam"
+    colour: ClassVar[str] = "tab:olive"
+    in_study: ClassVar[bool] = True
+    rank: ClassVar[float] = 7
 
     def transform(self, hp):
         return optax.adam(hp["learning_rate"])

@@ -42,7 +42,8 @@ from ..tasks.stability import K as STABILITY_K
 from ..tasks.stability import stability as measure_stability
 from . import compiled
 from .archive import Archive, confirmation_points
-from .base import Algorithm, check_algorithm, default_population, evaluation, jitted, make, start
+from .base import Algorithm, evaluation, jitted, start
+from .registry import check_algorithm, default_population, make
 from .diagnostics import REGION_COLUMNS, SUMMARY_COLUMNS, summarise
 from .result import Progress, Result
 

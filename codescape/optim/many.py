@@ -24,7 +24,7 @@ from ..devices import with_blas_threads
 from ..runs import RunDir
 from . import compiled
 from .archive import Archive, confirmation_points
-from .base import check_algorithm
+from .registry import check_algorithm
 from .loop import STABILITY_K, LoopState, _finish, _fold, _plan
 from .result import Progress, Result
 

@@ -35,7 +35,8 @@ from evosax.algorithms import ASEBO as EvosaxASEBO
 from evosax.algorithms import GuidedES as EvosaxGuidedES
 from evosax.algorithms import Sep_CMA_ES
 
-from .base import Algorithm, register
+from .base import Algorithm
+from .registry import register
 from .evolution import CMAES, evosax_strategy
 
 __all__ = ["GuidedES", "SepCMAES", "ASEBO", "PeerState"]
@@ -53,6 +54,10 @@ class SepCMAES(CMAES):
     """``evosax.algorithms.Sep_CMA_ES`` with ``std_init = sigma`` (module docstring)."""
 
     name: ClassVar[str] = "sep-cma-es"
+    role: ClassVar[str] = "peer"
+    label: ClassVar[str] = "Sep-CMA-ES"
+    colour: ClassVar[str] = "navy"
+    rank: ClassVar[float] = 11
     strategy: ClassVar[type] = Sep_CMA_ES
 
 
@@ -165,6 +170,10 @@ class GuidedES(_SubspaceES):
     """``evosax.algorithms.GuidedES`` fed the gradient at its mean (module docstring)."""
 
     name: ClassVar[str] = "guided-es"
+    role: ClassVar[str] = "peer"
+    label: ClassVar[str] = "Guided ES"
+    colour: ClassVar[str] = "tab:gray"
+    rank: ClassVar[float] = 10
     uses_grad: ClassVar[bool] = True
     grad_rows: ClassVar[int | None] = 1
     samples_offset: ClassVar[int] = 1
@@ -192,6 +201,10 @@ class ASEBO(_SubspaceES):
     """``evosax.algorithms.ASEBO`` (module docstring)."""
 
     name: ClassVar[str] = "asebo"
+    role: ClassVar[str] = "peer"
+    label: ClassVar[str] = "ASEBO"
+    colour: ClassVar[str] = "gold"
+    rank: ClassVar[float] = 12
 
     def _es(self, dim):
         return evosax_strategy(EvosaxASEBO, self._samples(), dim, subspace_dims=int(self.subspace), optimizer=_ADAM)

@@ -73,8 +73,10 @@ import jax
 import jax.numpy as jnp
 
 from . import guidance
-from .base import Algorithm, register
+from .base import Algorithm
+from .registry import register
 from .covariance import bias, clip_factor, gradient_eigenpairs, pow2_scale
+from .resampling import resampling_probabilities, temperature
 
 __all__ = [
     "GCPFO",
@@ -130,32 +132,6 @@ class PFOState:
     extra: dict
 
 
-def temperature(i, iters, kappa):
-    """``tau_i = 1 / (1 + kappa * i / iters)`` (Algorithm 1)."""
-    return 1.0 / (1.0 + kappa * (i / iters))  # Algorithm 1: tau_t = 1 / (1 + kappa i / iters)
-
-
-def resampling_probabilities(losses, tau, scaling="raw"):
-    """``p_j ∝ exp(-L_j / tau)`` over the last axis (Algorithm 1, Resample).
-
-    Non-finite losses get probability zero; a row with no finite loss is uniform.
-    ``scaling="standardize"`` first maps the finite losses of each row to zero
-    mean and unit standard deviation. ``scaling`` may also be a (traced) bool:
-    True standardises.
-    """
-    finite = jnp.isfinite(losses)
-    standardize = scaling == "standardize" if isinstance(scaling, str) else scaling
-    if standardize is not False:
-        n = jnp.maximum(finite.sum(-1, keepdims=True), 1)
-        mean = jnp.sum(jnp.where(finite, losses, 0.0), -1, keepdims=True) / n
-        var = jnp.sum(jnp.where(finite, (losses - mean) ** 2, 0.0), -1, keepdims=True) / n
-        losses = jnp.where(standardize, (losses - mean) / jnp.sqrt(var + 1e-12), losses)
-    logits = jnp.where(finite, -losses / tau, -jnp.inf)  # Algorithm 1: p_rj ∝ exp(-L_rj / tau)
-    any_finite = finite.any(-1, keepdims=True)
-    logits = jnp.where(any_finite, logits, 0.0)
-    return jax.nn.softmax(logits, axis=-1)
-
-
 @register
 @dataclass(frozen=True)
 class GCPFO(Algorithm):
@@ -174,6 +150,11 @@ class GCPFO(Algorithm):
     """
 
     name: ClassVar[str] = "gc-pfo"
+    role: ClassVar[str] = "method"
+    label: ClassVar[str] = "GC-PFO"
+    colour: ClassVar[str] = "tab:red"
+    in_study: ClassVar[bool] = True
+    rank: ClassVar[float] = 0
     uses_grad: ClassVar[bool] = True
     numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread", "shrinkage", "grad_step", "trust",
                                           "chaos_trust", "selection_cov", "momentum")
@@ -417,4 +398,9 @@ class PFO(GCPFO):
     """Particle Filter Optimisation: GC-PFO with ``beta = I`` (isotropic steps)."""
 
     name: ClassVar[str] = "pfo"
+    role: ClassVar[str] = "ablation"
+    label: ClassVar[str] = "PFO"
+    colour: ClassVar[str] = "tab:orange"
+    in_study: ClassVar[bool] = True
+    rank: ClassVar[float] = 1
     uses_grad: ClassVar[bool] = False

@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from .base import register
+from .registry import register
 from .pfo import GCPFO
 
 __all__ = ["GCPFOPlus", "GCPFOPlusPlus"]
@@ -39,6 +39,11 @@ class GCPFOPlus(GCPFO):
     """
 
     name: ClassVar[str] = "gc-pfo+"
+    role: ClassVar[str] = "variant"
+    label: ClassVar[str] = "GC-PFO+ (codescape)"
+    colour: ClassVar[str] = "tab:cyan"
+    in_study: ClassVar[bool] = True
+    rank: ClassVar[float] = 4
     loss_scaling: str = "standardize"
     shrinkage: float = 1.0
     grad_step: float = 3.0
@@ -62,6 +67,10 @@ class GCPFOPlusPlus(GCPFOPlus):
     """
 
     name: ClassVar[str] = "gc-pfo++"
+    role: ClassVar[str] = "variant"
+    label: ClassVar[str] = "GC-PFO++ (codescape)"
+    colour: ClassVar[str] = "teal"
+    rank: ClassVar[float] = 5
     selection_cov: float = 0.2
     chaos_trust: float = 1.0
     momentum: float = 0.02

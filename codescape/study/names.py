@@ -1,18 +1,26 @@
-"""How the report names and colours each algorithm."""
+"""How the report names and colours each algorithm: what its class declares
+(:attr:`~codescape.optim.base.Algorithm.label`, ``colour``), its own name otherwise."""
 
-__all__ = ["NAMES", "COLOURS", "label"]
+from ..optim.registry import registered
 
-NAMES = {"gc-pfo": "GC-PFO", "pfo": "PFO", "sgd": "SGD", "adam": "Adam", "cma-es": "CMA-ES", "ga": "GA",
-         "gc-pfo-no-p2": "GC-PFO w/o P2", "gc-pfo-no-p3": "GC-PFO w/o P3", "gc-pfo+": "GC-PFO+ (codescape)",
-         "gc-pfo++": "GC-PFO++ (codescape)", "pfo-std": "PFO (standardised losses)",
-         "guided-es": "Guided ES", "sep-cma-es": "Sep-CMA-ES", "asebo": "ASEBO"}
-COLOURS = {"gc-pfo": "tab:red", "pfo": "tab:orange", "sgd": "tab:green", "adam": "tab:olive", "cma-es": "tab:blue",
-           "ga": "tab:purple", "gc-pfo-no-p2": "tab:brown", "gc-pfo-no-p3": "tab:pink", "gc-pfo+": "tab:cyan",
-           "gc-pfo++": "teal", "guided-es": "tab:gray", "sep-cma-es": "navy", "asebo": "gold"}
+__all__ = ["label", "colour", "EXTRA"]
+
+#: labels of the configurations the report cites that are settings, not algorithms
+EXTRA = {"pfo-std": "PFO (standardised losses)"}
 
 
 def label(algo: str) -> str:
-    """How the report names ``algo`` (its own name where codescape has none for it); ``name@study``:
+    """How the report names ``algo``: its class's ``label`` where it is registered (nothing is
+    imported to name it), its own name otherwise; ``name@study``:
     ``name`` at that study's selection."""
     name, at, where = algo.partition("@")
-    return f"{NAMES.get(name, name)} ({where} selection)" if at else NAMES.get(algo, algo)
+    if at:
+        return f"{label(name)} ({where} selection)"
+    cls = registered(algo)
+    return (cls.label or cls.name) if cls is not None else EXTRA.get(algo, algo)
+
+
+def colour(algo: str) -> str | None:
+    """``algo``'s colour in the figures (None: the plotting library's next)."""
+    cls = registered(algo)
+    return cls.colour if cls is not None else None

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from .. import optim
 from .cells import Cell
 from .scales import PARTS, READINGS, TASKS, Scale
 from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, benchmark, benchmark_cells, best_designs,
@@ -25,7 +26,8 @@ __all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "planned", "
            "BASELINES", "VARIANTS", "ALGORITHMS", "ABLATIONS", "algorithms", "compared", "tuned_of", "stability_cells",
            "reported_cells", "selected_cells", "holding_designs", "HOLDS"]
 
-ABLATIONS = ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
+#: the ablation part's algorithms: the paper's method and its ablations
+ABLATIONS = tuple(optim.names("method", "ablation"))
 #: the w/o P2 reading where the kept eigenvalues fall from P, not n (optim/ablations.py)
 NO_P2_FROM_P = {"k_from": "particles"}
 _pop, _run = population_of, run_cell

@@ -26,13 +26,18 @@ from pathlib import Path
 import numpy as np
 
 from .. import io as cio
-from .plan import ABLATIONS, VARIANTS
-from .variant import PRESETS
+from ..optim.registry import registered
+from ..optim.pfo import GCPFO
 
 __all__ = ["compact_files", "import_cells", "checkout", "export_cell", "export_report", "prune_explored",
            "pack_regions", "unpack_regions", "commit"]
 
-_GC_FAMILY = (*ABLATIONS, *VARIANTS, *PRESETS)  # their history.csv is kept: the diagnostics
+
+
+def _gc_family(algo) -> bool:
+    """GC-PFO and its subclasses (ablations, variants, PFO): their history.csv is kept, the diagnostics."""
+    cls = registered(str(algo))
+    return cls is not None and issubclass(cls, GCPFO)
 
 
 _PACKED = "regions.npz"  # a landscape cell's regions/ in the store
@@ -49,7 +54,7 @@ def compact_files(cell_dir: Path, spec: dict, first_seed: int) -> list[Path]:
             keep.append(f)
         elif spec["kind"] == "landscape" and name in ("regions.csv", "means.npz"):
             keep.append(f)
-        elif name == "history.csv" and spec.get("algo") in _GC_FAMILY:
+        elif name == "history.csv" and _gc_family(spec.get("algo")):
             keep.append(f)
         elif name == "explored.npz" and int(spec.get("seed", 0)) == int(first_seed):
             keep.append(f)

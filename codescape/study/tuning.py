@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+from .. import optim
 from . import definitions as sm
 from .cells import Cell
 from .scales import Scale
@@ -19,12 +20,13 @@ __all__ = ["BASELINES", "VARIANTS", "ALGORITHMS", "grid", "benchmark_cells", "ex
            "benchmark_rows", "Selection", "selection", "best_designs", "run_cell", "population_of", "algorithms",
            "tuned_of", "compared", "check_added", "along"]
 
-#: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these)
-BASELINES = ("sgd", "adam", "cma-es", "ga")
-#: codescape's own GC-PFO variants, benchmarked beside the paper's algorithms (optim/variants.py)
-VARIANTS = ("gc-pfo+",)
-#: every study's algorithms; a study adds more (``Scale.algorithms``, ``--algorithm``)
-ALGORITHMS = ("gc-pfo", "pfo", *VARIANTS, *BASELINES)
+#: the paper's state-of-the-art baselines (GC-PFO's margin is over the best of these): the role ``"baseline"``
+BASELINES = tuple(optim.names("baseline"))
+#: codescape's own GC-PFO variants that every study benchmarks beside the paper's algorithms
+VARIANTS = tuple(optim.names("variant", in_study=True))
+#: every study's algorithms (each class's ``in_study``), in their order; a study adds more
+#: (``Scale.algorithms``, ``--algorithm``)
+ALGORITHMS = tuple(optim.names(in_study=True))
 
 
 def algorithms(scale: Scale) -> tuple[str, ...]:
@@ -40,16 +42,12 @@ def compared(scale: Scale) -> tuple[str, ...]:
 
 def tuned_of(algo: str) -> str | None:
     """The hyperparameter whose grid the study extends past an edge (the algorithm declares it)."""
-    from .. import optim
-
     return optim.resolve(algo).tuned
 
 
 def check_added(scale: Scale, added) -> tuple[str, ...]:
     """The algorithms ``added`` to a study at ``scale`` (beside those it has), checked: each
     resolves to an algorithm, is not one of the study's own, and has a non-empty grid on every task."""
-    from .. import optim
-
     out = list(scale.algorithms)
     for name in added:
         optim.resolve(name)  # a clear error: unknown name, a path that does not import, no such class, no interface
@@ -93,8 +91,6 @@ def grid(scale: Scale, task: str) -> list[tuple[str, dict, int | None]]:
     GC-PFO and PFO with P particles per region and sigma; SGD (momentum 0.9) and Adam over the
     learning rates; CMA-ES and GA over sigma x two populations; codescape's variants
     (``VARIANTS``) with GC-PFO's settings."""
-    from .. import optim
-
     return [(a, hp, p) for a in algorithms(scale) for hp, p in optim.resolve(a).study_grid(scale, task)]
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import optim
 from . import definitions as sm
 
 __all__ = ["BASELINES", "PRESETS", "AT_PAPER", "AIM", "is_baseline", "held_out", "verdict", "horizon"]
@@ -22,8 +23,8 @@ __all__ = ["BASELINES", "PRESETS", "AT_PAPER", "AIM", "is_baseline", "held_out",
 #: the baselines the variants were first held against: the laptop benchmark's tuned settings, PFO
 #: under both loss scalings among them (the row's ``best`` / ``margin``; ``missing`` lists these)
 BASELINES = ("sgd", "adam", "cma-es", "ga", "pfo", "pfo-std")
-#: codescape's frozen presets (``optim/variants.py``), each reported on the held-out seeds
-PRESETS = ("gc-pfo+", "gc-pfo++")
+#: codescape's frozen presets (the role ``"variant"``), each reported on the held-out seeds
+PRESETS = tuple(optim.names("variant"))
 #: the suffix of a baseline run at the paper-locomotion study's selection (``cma-es@paper-locomotion``)
 AT_PAPER = "@paper-locomotion"
 #: what a preset must reach on the held-out seeds to replace literal GC-PFO as the default: a positive

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import definitions as sm
 from ..cells import make_task
-from ..names import COLOURS, label
+from ..names import colour, label
 from ..results import Results
 from ..scales import TASKS, from_record
 
@@ -34,8 +34,8 @@ def plot_curves(ax, groups: dict, title: str, budget_line=None, target=None):
         e, m, lo, hi = sm.curve_band(curves)
         if e.size == 0:
             continue
-        ax.plot(e, m, color=COLOURS.get(algo), label=f"{label(algo)} ({len(curves)})")
-        ax.fill_between(e, lo, hi, color=COLOURS.get(algo), alpha=0.15)
+        ax.plot(e, m, color=colour(algo), label=f"{label(algo)} ({len(curves)})")
+        ax.fill_between(e, lo, hi, color=colour(algo), alpha=0.15)
     if target is not None:
         ax.axhline(target, color="k", ls="--", lw=1, label="GC-PFO's final loss")
     if budget_line is not None:
@@ -116,7 +116,7 @@ def exploration(s: dict, res: Results, figs: Path) -> dict:
     fig, (a1, a2) = plt_().subplots(1, 2, figsize=(12, 5))
     for algo in dict.fromkeys(A):
         m = A == algo
-        a1.scatter(Y[m, 0], Y[m, 1], s=5, color=COLOURS.get(algo), label=label(algo), alpha=0.6)
+        a1.scatter(Y[m, 0], Y[m, 1], s=5, color=colour(algo), label=label(algo), alpha=0.6)
     a1.legend(fontsize=8, markerscale=3)
     a1.set_title(f"{t}: {len(X)} designs evaluated, by algorithm", fontsize=10)
     worst = make_task(t, sc.tasks[t]).worst_loss

@@ -7,7 +7,7 @@ import numpy as np
 
 from .. import plan as pl
 from .. import definitions as sm
-from ..names import NAMES
+from ..names import label
 from ..paper import PAPER
 from .context import Context
 
@@ -78,11 +78,11 @@ def ablation(ctx: Context) -> dict:
     groups, gaps = {}, {}
     if Li is not None and "gc-pfo" in by:
         kp = [r for r in rows if r.algo == "gc-pfo-no-p2" and r.hparams == {**base_hp, **pl.NO_P2_FROM_P}]
-        labelled = [(a, NAMES[a], by[a]) for a in pl.ABLATIONS if a in by]
+        labelled = [(a, label(a), by[a]) for a in pl.ABLATIONS if a in by]
         labelled += [("gc-pfo-no-p2-from-p", f"GC-PFO w/o P2, k from P = {sc.particles} (codescape)", kp)] if kp else []
         imp_gc = _stats(Li, by["gc-pfo"])["improvement"]
-        for key, label, g in labelled:
-            groups[key] = {"label": label, **_stats(Li, g), "paper": PAPER["ablation_gap"].get(key)}
+        for key, name, g in labelled:
+            groups[key] = {"label": name, **_stats(Li, g), "paper": PAPER["ablation_gap"].get(key)}
             groups[key]["gap"] = sm.gap(imp_gc, groups[key]["improvement"]) if key != "gc-pfo" else None
             if key != "gc-pfo":
                 gaps[key] = groups[key]["gap"]
