@@ -42,13 +42,24 @@ so that with every default the program is the literal algorithm's, bit for bit:
 
 The functions are pure, of one ``tell``'s arrays, ``(R, P, n)`` for ``R`` regions of ``P``
 particles in ``n`` dimensions; ``idx`` ``(R, P)`` is the resampling's choice of survivors.
+
+Each option is a :class:`Term` of GC-PFO's ``tell``, in the spirit of ``optax.chain``: the tell is a
+fixed pipeline of stages (:data:`STAGES`), and at each stage every term that is on, in the order of
+:data:`TERMS`, reads the tell's values and returns those it changes. Which terms are on is fixed
+when the algorithm is built (:meth:`~codescape.optim.pfo.GCPFO.terms`), so each combination is
+its own program and the literal algorithm's program holds none of them.
 """
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import jax.numpy as jnp
 
-__all__ = ["unit", "agreement", "drift", "trust_weight", "selection_covariance", "adam_moments", "ADAM_BETAS"]
+from .covariance import clip_factor
+
+__all__ = ["unit", "agreement", "drift", "trust_weight", "selection_covariance", "adam_moments", "ADAM_BETAS",
+           "Tell", "Term", "STAGES", "TERMS", "run_stage"]
 
 #: the per-particle Adam's decay rates (``momentum``), optax's defaults
 ADAM_BETAS = (0.9, 0.999)
@@ -98,7 +109,9 @@ def selection_covariance(D, X, x_res, sigma, rate):
 def adam_moments(m, v, count, g, idx):
     """``momentum``: each particle's Adam moments carried to its survivor (resampled with it) and
     updated with the survivor's own gradient ``g`` ``(R, P, n)``; returns ``(m, v, count, move)``,
-    ``move`` the bias-corrected ``m / (sqrt(v) + 1e-8)`` (its direction, per coordinate at most 1)."""
+    ``move`` the bias-corrected ``m / (sqrt(v) + 1e-8)`` (its direction, per coordinate at most 1).
+    Written out rather than ``optax.scale_by_adam`` vmapped per particle: that rounds differently in
+    the last bit (2.4e-7 of a move after two steps, measured), and the committed runs were made with this."""
     b1, b2 = ADAM_BETAS
     m = jnp.take_along_axis(m, idx[..., None], axis=1)
     v = jnp.take_along_axis(v, idx[..., None], axis=1)
@@ -108,3 +121,150 @@ def adam_moments(m, v, count, g, idx):
     t = count[..., None].astype(g.dtype)
     move = (m / (1 - b1 ** t)) / (jnp.sqrt(v / (1 - b2 ** t)) + 1e-8)
     return m, v, count, move
+
+
+# ------------------------------------------------------------------ the terms of GC-PFO's tell
+class Tell(SimpleNamespace):
+    """The values of one ``tell`` as they pass its stages: ``X``, ``L``, ``idx``, ``x_res`` (the
+    resampling), ``hp``, ``extra`` (what the terms carry in the state), ``G`` (the region's gradients,
+    as the stage has them), ``norm`` (their norms before the unit reading), ``step`` and ``iso``
+    (the direction step and an isotropic one, in units of ``sigma``), ``dead`` ``(R,)``, ``w`` (the
+    gradients' trust, ``chaos_trust``), ``drift`` (``grad_step``), ``adam`` (``momentum``)."""
+
+
+#: the stages of GC-PFO's tell at which a term may act, in the order they run
+STAGES = ("learn",   # after the resampling: what is learned from the selection
+          "raw",     # the gradients as evaluated (a missing one zero)
+          "scaled",  # each region's gradients divided by the power of two at its largest entry
+          "normed",  # after the unit reading (``norm``: the norms before it)
+          "mix",     # the step drawn along the directions, beside an isotropic one
+          "move")    # the step to take (after the ablations' mask), before it is taken
+
+
+class Term:
+    """One of GC-PFO's options beyond the paper: on when its field is set, acting at the stages
+    (:data:`STAGES`) it defines; each returns the values of the :class:`Tell` it changes."""
+
+    field = ""
+
+    @classmethod
+    def on(cls, algo) -> bool:
+        return bool(getattr(algo, cls.field))
+
+    def carry(self, x):
+        """What the term keeps in the state's ``extra`` from one tell to the next (``x``: the particles)."""
+        return {}
+
+
+def _trust(t):
+    return 1.0 if t.w is None else t.w[:, None, None]
+
+
+class SelectionCov(Term):
+    field = "selection_cov"
+
+    def carry(self, x):
+        return {"cov": jnp.ones((x.shape[0], x.shape[2]), x.dtype)}
+
+    def learn(self, t):
+        return {"extra": {**t.extra, "cov": selection_covariance(t.extra["cov"], t.X, t.x_res, t.hp["sigma"],
+                                                                  t.hp["selection_cov"])}}
+
+
+class Momentum(Term):
+    field = "momentum"
+
+    def carry(self, x):
+        return {"m": jnp.zeros_like(x), "v": jnp.zeros_like(x), "count": jnp.zeros(x.shape[:2], jnp.int32)}
+
+    def raw(self, t):  # each survivor's own gradient, unscaled
+        e = t.extra
+        m, v, count, adam = adam_moments(e["m"], e["v"], e["count"], jnp.take_along_axis(t.G, t.idx[..., None], axis=1),
+                                         t.idx)
+        return {"extra": {**e, "m": m, "v": v, "count": count}, "adam": adam}
+
+    def move(self, t):
+        return {"step": t.step - jnp.where(t.dead[:, None, None], 0.0, _trust(t) * t.hp["momentum"] * t.adam)
+                / t.hp["sigma"]}
+
+
+class ChaosTrust(Term):
+    field = "chaos_trust"
+
+    def scaled(self, t):
+        return {"w": trust_weight(t.G, t.hp)}
+
+    def mix(self, t):  # the gradients' share of the step: as far as the region trusts them
+        w = t.w[:, None, None]
+        return {"step": jnp.sqrt(w) * t.step + jnp.sqrt(1 - w) * t.iso}
+
+
+class Clip(Term):
+    field = "grad_norm"
+
+    @classmethod
+    def on(cls, algo) -> bool:
+        return algo.grad_norm == "clip"
+
+    def normed(self, t):
+        return {"G": t.G * clip_factor(t.norm)}
+
+
+class GradStep(Term):
+    field = "grad_step"
+
+    def normed(self, t):
+        return {"drift": drift(t.G, t.idx, t.hp, t.G.shape[2])}
+
+    def move(self, t):
+        return {"step": t.step + jnp.where(t.dead[:, None, None], 0.0, _trust(t) * t.drift) / t.hp["sigma"]}
+
+
+class Shrinkage(Term):
+    field = "shrinkage"
+
+    def mix(self, t):
+        a = t.hp["shrinkage"]
+        return {"step": jnp.sqrt(1 - a) * t.step + jnp.sqrt(a) * t.iso}
+
+
+class Reseed(Term):
+    """``dead="reseed"``: a dead region restarts from the ``P`` best particles, with isotropic steps."""
+    field = "dead"
+
+    @classmethod
+    def on(cls, algo) -> bool:
+        return algo.dead == "reseed"
+
+    def move(self, t):
+        R, P, n = t.X.shape
+        best = t.X.reshape(R * P, n)[jnp.argsort(t.L.reshape(R * P), stable=True)[:P]]
+        dead = t.dead[:, None, None]
+        return {"x_res": jnp.where(dead, best[None], t.x_res), "step": jnp.where(dead, t.iso, t.step)}
+
+
+class Trust(Term):
+    """``trust``: a move at most ``trust`` long, ``step * sigma`` scaled down to it."""
+    field = "trust"
+
+    @classmethod
+    def on(cls, algo) -> bool:
+        return algo.trust is not None
+
+    def move(self, t):
+        size = t.hp["sigma"] * jnp.linalg.norm(t.step, axis=2, keepdims=True)
+        return {"step": jnp.where(size > t.hp["trust"], t.step * (t.hp["trust"] / jnp.where(size > 0, size, 1.0)),
+                                  t.step)}
+
+
+#: every term, in the order they act at each stage
+TERMS = (SelectionCov, Clip, Shrinkage, ChaosTrust, Reseed, GradStep, Momentum, Trust)
+
+
+def run_stage(terms, stage: str, t: Tell) -> Tell:
+    """``t`` after every term of ``terms`` that acts at ``stage`` has acted, in order."""
+    for term in terms:
+        act = getattr(term, stage, None)
+        if act is not None:
+            t = Tell(**{**vars(t), **act(t)})
+    return t

@@ -46,10 +46,13 @@ so every combination shares one compiled ``ask``/``tell``):
   as frozen.
 
 Options beyond the paper (codescape's own; each documented in :mod:`codescape.optim.guidance`):
-``step``, ``grad_norm="clip"``, ``shrinkage``, ``grad_step``, ``trust``, ``dead``, and round two's
-``chaos_trust``, ``selection_cov`` and ``momentum``. Each compiles into the program only when set
-(on/off is a static choice, the value is read from the state), so that with every default the
-program is the literal algorithm's, bit for bit.
+``step`` (the direction step's geometry, a static choice) and the terms ``grad_norm="clip"``,
+``shrinkage``, ``grad_step``, ``trust``, ``dead="reseed"``, ``chaos_trust``, ``selection_cov`` and
+``momentum``. ``tell`` is a fixed pipeline (resample, :meth:`GCPFO.search`, the ablations' mask, the
+move) and each term that is on acts at the stages it names (``guidance.STAGES``); on/off is part of
+the program, a value is read from the state, so that with every default the program is the literal
+algorithm's, bit for bit. PFO overrides :meth:`GCPFO.search` (isotropic steps), the ablations
+``directions`` and ``step_mask``.
 
 Diagnostics (recorded per region at every ``tell``, no behaviour change):
 distinct survivors of the resampling, ED of ``C`` (from its eigenvalues, as
@@ -75,7 +78,7 @@ import jax.numpy as jnp
 from . import guidance
 from .base import Algorithm
 from .registry import register
-from .covariance import bias, clip_factor, gradient_eigenpairs, pow2_scale
+from .covariance import bias, gradient_eigenpairs, pow2_scale
 from .resampling import resampling_probabilities, temperature
 
 __all__ = [
@@ -95,13 +98,14 @@ ZERO_GRAD = ("keep", "isotropic")
 GRAD_NORM = ("raw", "unit", "clip")
 STEP = ("literal", "sqrt")
 DEAD = ("keep", "reseed")
-#: the choices read at run time from a bool in ``state.hp``: (field, value, the bool's name);
-#: ``grad_norm="clip"`` and the options beyond the paper are compiled in instead
+#: the paper's readings, read at run time from a bool in ``state.hp`` so that the study's sweep over
+#: them shares one program: (field, value, the bool's name); the options beyond the paper
+#: (``grad_norm="clip"`` among them) are terms instead, compiled in only when on (``guidance.TERMS``)
 SWITCHES = (("cov_from", "resampled", "cov_resampled"), ("loss_scaling", "standardize", "loss_standardize"),
             ("grad_norm", "unit", "grad_unit"), ("zero_grad", "isotropic", "zero_isotropic"))
 
-#: round two's options beyond the paper (``optim/guidance.py``): on when above 0, compiled in only then
-OPTIONS = ("chaos_trust", "selection_cov", "momentum")
+#: the options beyond the paper with a value (on when above 0): the value is read from the state
+OPTIONS = ("shrinkage", "grad_step", "chaos_trust", "selection_cov", "momentum")
 
 #: per-region diagnostics recorded at every ``tell`` (:meth:`GCPFO.diagnostics`)
 DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen", "nonfinite", "reseeded", "trust")
@@ -232,7 +236,7 @@ class GCPFO(Algorithm):
             "kappa": jnp.asarray(self.kappa, dtype),
             "eps": jnp.asarray(self.eps, dtype),
             "init_spread": jnp.asarray(self.init_spread_value, dtype),
-            **{k: jnp.asarray(getattr(self, k), dtype) for k in ("shrinkage", "grad_step", *OPTIONS) if getattr(self, k)},
+            **{k: jnp.asarray(getattr(self, k), dtype) for k in OPTIONS if getattr(self, k)},
             **({"trust": jnp.asarray(self.trust, dtype)} if self.trust is not None else {}),
             # the planned iterations of the schedules (Algorithm 1's tau_i, the no-P2 k_i): in the
             # state, not the compiled program, so that every budget and restart shares one program
@@ -246,7 +250,6 @@ class GCPFO(Algorithm):
         s = dataclasses.replace(super().static(), **{k: getattr(GCPFO, k) for k, _, _ in SWITCHES})
         # the options beyond the paper: whether each is on is part of the program, its value is not
         return dataclasses.replace(s, grad_norm="clip" if self.grad_norm == "clip" else s.grad_norm,
-                                   shrinkage=float(self.shrinkage > 0), grad_step=float(self.grad_step > 0),
                                    trust=None if self.trust is None else 1.0,
                                    **{k: float(getattr(self, k) > 0) for k in OPTIONS})
 
@@ -258,9 +261,7 @@ class GCPFO(Algorithm):
         x = means + hp["init_spread"] * jax.random.normal(k_x, (R, P, dim))
         morph = jnp.zeros(dim, bool) if morphology is None else jnp.asarray(morphology, bool)
         diag = {k: jnp.zeros((R,), jnp.float32) for k in self.diagnostic_names}
-        extra = {"cov": jnp.ones((R, dim), x.dtype)} if self.selection_cov else {}
-        if self.momentum:
-            extra.update(m=jnp.zeros_like(x), v=jnp.zeros_like(x), count=jnp.zeros((R, P), jnp.int32))
+        extra = {k: v for term in self.terms for k, v in term.carry(x).items()}
         return PFOState(x=self.keep(x), iteration=jnp.asarray(0, jnp.int32), hp=hp, morph=morph, key=key, diag=diag,
                         extra=extra)
 
@@ -289,107 +290,96 @@ class GCPFO(Algorithm):
         """Multiplicative mask on the steps (all ones except in the no-P3 ablation)."""
         return None
 
+    @property
+    def terms(self) -> tuple:
+        """The options beyond the paper that are on, in the order they act (``guidance.TERMS``)."""
+        return tuple(T() for T in guidance.TERMS if T.on(self))
+
     def tell(self, state: PFOState, X, losses, grads) -> PFOState:
+        """One iteration of Algorithm 1 as a fixed pipeline: resample, then the search step
+        (:meth:`search`: Eqs. (3)-(5) and the step along ``beta``), the ablations' mask, the move;
+        each option on is a term at the stages it acts in (``guidance.STAGES``)."""
         R, P, n = state.x.shape
         X = X.reshape(R, P, n)
         L = jnp.where(jnp.isfinite(losses), losses, jnp.inf).reshape(R, P)
-        i = state.iteration
         key, k_res, k_eta, k_mask = jax.random.split(state.key, 4)
-
-        hp = state.hp
+        hp, terms = state.hp, self.terms
         # Algorithm 1, Resample: p_rj ∝ exp(-L_rj / tau_i)
-        tau = temperature(i.astype(L.dtype), hp["iterations"], hp["kappa"])
+        tau = temperature(state.iteration.astype(L.dtype), hp["iterations"], hp["kappa"])
         probs = resampling_probabilities(L, tau, hp["loss_standardize"])  # (R, P)
         idx = jax.vmap(lambda k, p: jax.random.choice(k, P, (P,), p=p))(jax.random.split(k_res, R), probs)
-        x_res = jnp.take_along_axis(X, idx[..., None], axis=1)  # (R, P, n)
-
-        eps, extra, w = hp["eps"], dict(state.extra), None
-        if self.selection_cov:  # the regions' diagonal covariances learned from this selection
-            extra["cov"] = guidance.selection_covariance(state.extra["cov"], X, x_res, hp["sigma"], hp["selection_cov"])
-        if self.uses_grad:
-            G = grads.reshape(R, P, n)
-            # a gradient with any non-finite entry, or of a non-finite loss, is missing: it adds nothing to C
-            G = jnp.where((jnp.isfinite(L) & jnp.all(jnp.isfinite(G), axis=2))[..., None], G, 0.0)
-            if self.momentum:
-                G_own = jnp.take_along_axis(G, idx[..., None], axis=1)  # each survivor's own gradient, unscaled
-                extra["m"], extra["v"], extra["count"], adam = guidance.adam_moments(
-                    state.extra["m"], state.extra["v"], state.extra["count"], G_own, idx)
-            # each region divided by the power of two at its largest entry before the norm and the SVD,
-            # so that neither overflows; exact (the same numbers) wherever nothing overflowed, with eps
-            # scaled alike under the raw reading
-            scale = pow2_scale(jnp.max(jnp.abs(G), axis=(1, 2)))  # (R,)
-            G = G / scale[:, None, None]
-            if self.chaos_trust:
-                w = guidance.trust_weight(G, hp)  # (R,)
-            norm = jnp.linalg.norm(G, axis=2, keepdims=True)
-            G = jnp.where(hp["grad_unit"], G / jnp.where(norm > 0, norm, 1.0), G)
-            if self.grad_norm == "clip":
-                G = G * clip_factor(norm)
-            if self.grad_step:
-                drift = guidance.drift(G, idx, hp, n)
-            eps = jnp.where(hp["grad_unit"], eps, eps / scale / scale)  # (R,)
-            G = jnp.where(hp["cov_resampled"], jnp.take_along_axis(G, idx[..., None], axis=1), G)
-            # Algorithm 1, Identify Task-Relevant Dimensions: Eqs. (3), (4), (5) per region
-            lam, V = jax.vmap(gradient_eigenpairs)(G)  # (R, k), (R, n, k)
-            B = jax.vmap(lambda l, v, e: self.directions(l, v, i, state, e))(lam, V, eps)  # (R, n, k)
-            eta = jax.random.normal(k_eta, (R, P, B.shape[-1]), X.dtype)
-            step = jnp.einsum("rnk,rpk->rpn", B, eta)
-            frozen = jnp.all(G == 0, axis=(1, 2))  # (R,)
-            iso = self.isotropic(jax.random.fold_in(k_eta, 1), (R, P, n), X.dtype, extra)
-            step = jnp.where(hp["zero_isotropic"] & frozen[:, None, None], iso, step)
-            if self.shrinkage:
-                a = hp["shrinkage"]
-                step = jnp.sqrt(1 - a) * step + jnp.sqrt(a) * iso
-            if w is not None:  # the gradients' share of the step: as far as the region trusts them
-                step = jnp.sqrt(w)[:, None, None] * step + jnp.sqrt(1 - w)[:, None, None] * iso
-            dead = frozen
-            total = jnp.sum(lam, axis=1)
-            p = lam / jnp.where(total > 0, total, 1.0)[:, None]
-            ed = jnp.where(total > 0, jnp.exp(-jnp.sum(jnp.where(p > 0, p * jnp.log(jnp.where(p > 0, p, 1.0)), 0.0), axis=1)), 0.0)
-            lam_max = lam[:, 0] / (total / n + eps)
-        else:
-            step = iso = self.isotropic(k_eta, (R, P, n), X.dtype, extra)
-            frozen = jnp.zeros((R,), bool)
-            dead = ~jnp.any(jnp.isfinite(L), axis=1)
-            ed = lam_max = None
+        t = guidance.Tell(X=X, L=L, idx=idx, x_res=jnp.take_along_axis(X, idx[..., None], axis=1), hp=hp,
+                          extra=dict(state.extra), w=None, ed=None, lam_max=None)
+        t = guidance.run_stage(terms, "learn", t)
+        t = self.search(state, t, grads, k_eta, terms)
         mask = self.step_mask(k_mask, state, (R, P, n))
         if mask is not None:
-            step = step * mask
-        if self.dead == "reseed":  # a dead region restarts from the P best particles, with isotropic steps
-            best = X.reshape(R * P, n)[jnp.argsort(L.reshape(R * P), stable=True)[:P]]
-            x_res = jnp.where(dead[:, None, None], best[None], x_res)
-            step = jnp.where(dead[:, None, None], iso, step)
-        trust = 1.0 if w is None else w[:, None, None]
-        if self.grad_step:
-            step = step + jnp.where(dead[:, None, None], 0.0, trust * drift) / hp["sigma"]
-        if self.momentum:
-            step = step - jnp.where(dead[:, None, None], 0.0, trust * hp["momentum"] * adam) / hp["sigma"]
-        if self.trust is not None:  # a move at most trust long: step * sigma scaled down to it
-            size = hp["sigma"] * jnp.linalg.norm(step, axis=2, keepdims=True)
-            step = jnp.where(size > hp["trust"], step * (hp["trust"] / jnp.where(size > 0, size, 1.0)), step)
-        # a move that is not finite everywhere is not taken: the particle stays where it was resampled
-        x_new = x_res + state.hp["sigma"] * step  # Algorithm 1, Update: x <- x + sigma beta eta
+            t.step = t.step * mask
+        t = guidance.run_stage(terms, "move", t)
+        return self.moved(state, t, key)
+
+    def search(self, state: PFOState, t, grads, key, terms):
+        """Algorithm 1, Identify Task-Relevant Dimensions and the step along them: Eqs. (3), (4),
+        (5) per region from its gradients, ``step = beta eta``; sets ``step``, ``iso`` (an isotropic
+        step), ``frozen`` and ``dead`` (all gradients zero) and the diagnostics ``ed``, ``lam_max``."""
+        R, P, n = t.X.shape
+        G = grads.reshape(R, P, n)
+        # a gradient with any non-finite entry, or of a non-finite loss, is missing: it adds nothing to C
+        t.G = jnp.where((jnp.isfinite(t.L) & jnp.all(jnp.isfinite(G), axis=2))[..., None], G, 0.0)
+        t = guidance.run_stage(terms, "raw", t)
+        # each region divided by the power of two at its largest entry before the norm and the SVD,
+        # so that neither overflows; exact (the same numbers) wherever nothing overflowed, with eps
+        # scaled alike under the raw reading
+        scale = pow2_scale(jnp.max(jnp.abs(t.G), axis=(1, 2)))  # (R,)
+        t.G = t.G / scale[:, None, None]
+        t = guidance.run_stage(terms, "scaled", t)
+        t.norm = jnp.linalg.norm(t.G, axis=2, keepdims=True)
+        t.G = jnp.where(t.hp["grad_unit"], t.G / jnp.where(t.norm > 0, t.norm, 1.0), t.G)
+        t = guidance.run_stage(terms, "normed", t)
+        eps = jnp.where(t.hp["grad_unit"], t.hp["eps"], t.hp["eps"] / scale / scale)  # (R,)
+        G = jnp.where(t.hp["cov_resampled"], jnp.take_along_axis(t.G, t.idx[..., None], axis=1), t.G)
+        lam, V = jax.vmap(gradient_eigenpairs)(G)  # (R, k), (R, n, k)
+        B = jax.vmap(lambda l, v, e: self.directions(l, v, state.iteration, state, e))(lam, V, eps)  # (R, n, k)
+        eta = jax.random.normal(key, (R, P, B.shape[-1]), t.X.dtype)
+        step = jnp.einsum("rnk,rpk->rpn", B, eta)
+        t.frozen = t.dead = jnp.all(G == 0, axis=(1, 2))  # (R,)
+        t.iso = self.isotropic(jax.random.fold_in(key, 1), (R, P, n), t.X.dtype, t.extra)
+        t.step = jnp.where(t.hp["zero_isotropic"] & t.frozen[:, None, None], t.iso, step)
+        t = guidance.run_stage(terms, "mix", t)
+        total = jnp.sum(lam, axis=1)
+        p = lam / jnp.where(total > 0, total, 1.0)[:, None]
+        t.ed = jnp.where(total > 0, jnp.exp(-jnp.sum(jnp.where(p > 0, p * jnp.log(jnp.where(p > 0, p, 1.0)), 0.0),
+                                                     axis=1)), 0.0)
+        t.lam_max = lam[:, 0] / (total / n + eps)
+        return t
+
+    def moved(self, state: PFOState, t, key) -> PFOState:
+        """Algorithm 1, Update: ``x <- x + sigma step``; a move that is not finite everywhere is not
+        taken (the particle stays where it was resampled); the diagnostics of the tell."""
+        R, P, n = t.X.shape
+        x_new = t.x_res + state.hp["sigma"] * t.step
         bad = ~jnp.all(jnp.isfinite(x_new), axis=2)  # (R, P)
-        step = jnp.where(bad[..., None], 0.0, step)
-        kept = self.keep(jnp.where(bad[..., None], x_res, x_new))
+        step = jnp.where(bad[..., None], 0.0, t.step)
+        kept = self.keep(jnp.where(bad[..., None], t.x_res, x_new))
         diag = {
-            "survivors": jax.vmap(lambda ix: jnp.sum(jnp.zeros(P, X.dtype).at[ix].set(1.0)))(idx),
-            "ed": ed,
-            "lam_max": lam_max,
+            "survivors": jax.vmap(lambda ix: jnp.sum(jnp.zeros(P, t.X.dtype).at[ix].set(1.0)))(t.idx),
+            "ed": t.ed,
+            "lam_max": t.lam_max,
             "step_rms": jnp.sqrt(jnp.mean(jnp.sum((state.hp["sigma"] * step) ** 2, axis=2), axis=1)),
             "on_bounds": jnp.mean(jnp.abs(kept) >= 1.0, axis=(1, 2)),
-            "frozen": frozen,
+            "frozen": t.frozen,
             "nonfinite": jnp.sum(bad, axis=1),
-            "reseeded": dead if self.dead == "reseed" else None,
-            "trust": w,
+            "reseeded": t.dead if self.dead == "reseed" else None,
+            "trust": t.w,
         }
         diag = {k: v.astype(jnp.float32) for k, v in diag.items() if k in self.diagnostic_names}
-        return PFOState(x=kept, iteration=i + 1, hp=state.hp, morph=state.morph, key=key, diag=diag, extra=extra)
+        return PFOState(x=kept, iteration=state.iteration + 1, hp=state.hp, morph=state.morph, key=key, diag=diag,
+                        extra=t.extra)
 
     def isotropic(self, key, shape, dtype, extra):
         """``N(0, I)`` steps, shaped by the regions' learned diagonal covariance with ``selection_cov``."""
         eta = jax.random.normal(key, shape, dtype)
-        return eta * jnp.sqrt(extra["cov"])[:, None, :] if self.selection_cov else eta
+        return eta * jnp.sqrt(extra["cov"])[:, None, :] if "cov" in extra else eta
 
 
 @register
@@ -404,3 +394,11 @@ class PFO(GCPFO):
     in_study: ClassVar[bool] = True
     rank: ClassVar[float] = 1
     uses_grad: ClassVar[bool] = False
+
+    def search(self, state: PFOState, t, grads, key, terms):
+        """``beta = I``: every step isotropic; a region is dead when none of its losses is finite."""
+        R, P, n = t.X.shape
+        t.step = t.iso = self.isotropic(key, (R, P, n), t.X.dtype, t.extra)
+        t.frozen = jnp.zeros((R,), bool)
+        t.dead = ~jnp.any(jnp.isfinite(t.L), axis=1)
+        return t
