@@ -80,6 +80,23 @@ def test_no_import_cycle():
     assert not cycles, cycles[:3]
 
 
+def test_the_layers_import_only_downwards_as_the_architecture_doc_draws_them():
+    """The first diagram of docs/architecture.md names the layers in order; no module of a layer
+    imports one of a layer drawn after it (imports inside functions counted too)."""
+    doc = (ROOT.parent / "docs" / "architecture.md").read_text()
+    layers = [w.strip() for w in doc.split("```")[1].strip().splitlines()[0].split("->")]
+    assert layers == ["physics", "tasks", "runs", "optim", "analysis", "study", "cli"], layers
+
+    def layer(mod: str):
+        part = mod.split(".")[1] if mod.count(".") else None
+        return layers.index(part) if part in layers else None
+
+    up = [f"{_module(f)} -> {base}" for f in FILES for base, _, _ in _imports(f)
+          if base.startswith("codescape.") and layer(_module(f)) is not None and layer(base) is not None
+          and layer(base) > layer(_module(f))]
+    assert not up, up
+
+
 def test_the_study_runner_does_not_import_the_report():
     """The run side (plan, cells, runner, store, executors) never imports the summary or the documents."""
     run_side = ["plan", "tuning", "cells", "packing", "runner", "store", "ray_executor", "scales"]

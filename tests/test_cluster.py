@@ -1,4 +1,4 @@
-"""The study on a real local Ray cluster (issue 12): the same results as in-process,
+"""The study on a real local Ray cluster: the same results as in-process,
 failing cells retried then recorded, a killed worker's cell rerun elsewhere, and a
 killed driver's study resumed without redoing finished cells."""
 

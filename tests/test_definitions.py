@@ -1,5 +1,5 @@
-"""Every formula a reported number or a landscape reading rests on, on a small case worked by hand
-(issue 53): the expected number is written here, so that another constant, exponent, sign or kind
+"""Every formula a reported number or a landscape reading rests on, on a small case worked by hand:
+the expected number is written here, so that another constant, exponent, sign or kind
 of average turns the test red. The study's own definitions (margin, improvement, efficiency, ...)
 are pinned the same way in ``test_study.py``, the summary's in ``test_pipeline.py``."""
 

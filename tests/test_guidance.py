@@ -1,4 +1,4 @@
-"""GC-PFO's round-two options (issue 39; ``optim/guidance.py``): gradient trust that follows the
+"""GC-PFO's options of ``optim/guidance.py``: gradient trust that follows the
 chaos, a covariance learned from selection, momentum per particle; each on a constructed input
 whose answer is known, and every default leaving the literal program as it was."""
 

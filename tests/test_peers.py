@@ -1,4 +1,4 @@
-"""The peers the paper did not run (issue 38): Guided ES fed the gradient at its mean, Sep-CMA-ES
+"""The peers the paper did not run: Guided ES fed the gradient at its mean, Sep-CMA-ES
 and ASEBO, with the grids the study tunes them over."""
 
 from __future__ import annotations

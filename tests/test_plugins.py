@@ -1,4 +1,4 @@
-"""Algorithms from outside the package (issue 38): a ``module.path:ClassName`` anywhere a name is
+"""Algorithms from outside the package: a ``module.path:ClassName`` anywhere a name is
 taken, names an installed package registers through entry points, clear errors for bad ones,
 and an algorithm joining a committed study with only its own cells run."""
 

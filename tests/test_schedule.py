@@ -1,4 +1,4 @@
-"""Cells start only after the cells they read from (issue 53): the in-process executor and the
+"""Cells start only after the cells they read from: the in-process executor and the
 study's driver. The same checks on a real Ray cluster, with both storages, are in
 ``test_cluster.py``; the batches are built here so that both files run the same ones."""
 

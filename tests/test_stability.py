@@ -1,4 +1,4 @@
-"""A loss with its spread (issue 40): ``cs.stability`` on a smooth and on a chaotic design, what a
+"""A loss with its spread: ``cs.stability`` on a smooth and on a chaotic design, what a
 run records of its best, and the study's stability part and its readings on hand-made results."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The study (issue 11): selection, the reported numbers on constructed data, the
+"""The study: selection, the reported numbers on constructed data, the
 smoke study end to end with its report in a real headless Chromium, and a
 killed study that resumes without redoing finished cells."""
 

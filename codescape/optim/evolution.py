@@ -170,7 +170,7 @@ class GA(_Evosax):
         key, k = jax.random.split(state.key)
         Xk = self.keep(X)
         # evosax's init on the first generation's evaluated population, tell afterwards:
-        # a cond, so that only one of them runs (a select under vmap, as before)
+        # a cond, so that only one of them runs (under vmap it becomes a select: both run)
         es_state = jax.lax.cond(state.generation == 0,
                                 lambda: es.init(k, Xk, losses, state.params["evosax"]),
                                 lambda: es.tell(k, Xk, losses, state.es, state.params["evosax"])[0])

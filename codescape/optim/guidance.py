@@ -1,10 +1,9 @@
-"""GC-PFO's options beyond the paper (codescape's own, fields of :class:`~codescape.optim.pfo.GCPFO`),
-and the functions of round two's: how far a region trusts its gradients, a covariance it learns
-from selection, and momentum per particle.
+"""GC-PFO's options beyond the paper (codescape's own, fields of :class:`~codescape.optim.pfo.GCPFO`)
+and the functions they rest on: how far a region trusts its gradients, a covariance it learns from
+selection, momentum per particle.
 
-Each compiles into the program
-only when set (on/off is a static choice, the value is read from the state),
-so that with every default the program is the literal algorithm's, bit for bit:
+Each compiles into the program only when set (on/off is a static choice, the value is read from
+the state), so that with every default the program is the literal algorithm's, bit for bit:
 
 * ``step``: ``"literal"`` (default: ``beta = V Lambda~``, step covariance
   ``sigma^2 V Lambda~^2 V^T``) or ``"sqrt"`` (``beta = V Lambda~^(1/2)``, step

@@ -4,7 +4,7 @@
 tuning sweep alone (``benchmarks/tune_variant.py --phase tune``: the laptop scale's
 settings and budgets, tuning seeds 0-4, ``docs/results/variant/tune.jsonl``; the rule:
 the largest mean margin over each task's best tuned baseline), and reported on held-out
-seeds (``--phase held-out``, seeds 100-104). ``gc-pfo++`` is round two's (issue 39): chosen at
+seeds (``--phase held-out``, seeds 100-104). ``gc-pfo++`` adds the three options of ``optim/guidance.py``: chosen at
 the budgets it is reported at (``--phase tune2``: 25,000 evaluations on the locomotion tasks, the
 laptop sizes on manipulation, then the two finalists at 50,000 on the locomotion tasks;
 ``docs/results/variant/tune2.jsonl``, the rule in ``docs/study.md``). ``gc-pfo`` stays the paper's
@@ -53,8 +53,8 @@ class GCPFOPlus(GCPFO):
 @register
 @dataclass(frozen=True)
 class GCPFOPlusPlus(GCPFOPlus):
-    """GC-PFO++ (codescape's round-two variant; module docstring): the candidate ``all`` of round
-    two's tuning, ``gc-pfo+`` with the three options of ``optim/guidance.py``, the larger mean margin
+    """GC-PFO++ (codescape's second variant; module docstring): the candidate ``all`` of its
+    tuning (``--phase tune2``), ``gc-pfo+`` with the three options of ``optim/guidance.py``, the larger mean margin
     of the two finalists over the best reference on the tuning seeds (locomotion at 50,000;
     ``docs/study.md``). Its defaults beyond ``gc-pfo+``'s:
 
