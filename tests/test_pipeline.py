@@ -16,7 +16,7 @@ from codescape.study import load_results, plan as pl, scale, store, summarise
 from codescape.study.cells import Cell, cell_dir
 from codescape.study.documents import render
 from codescape.study.documents.doc import markdown
-from codescape.study.summary import References
+from codescape.study.summary import References, committed
 
 FIXTURE = Path(__file__).parent / "data" / "smoke-store"
 #: what a report records of where and when it was written, not of its results
@@ -42,9 +42,9 @@ def test_a_committed_store_reported_again_gives_its_committed_numbers(tmp_path):
     equalled bb9e246's in every number that summary had): copied into a fresh study directory and
     summarised again, every number of its ``summary.json``."""
     root = store.checkout(FIXTURE, tmp_path / "study")
-    got = summarise(load_results(root))
-    committed = cio.load_json(FIXTURE / "summary.json")
-    assert not numbers(committed, got)
+    got = summarise(load_results(root), committed("smoke"))
+    want = cio.load_json(FIXTURE / "summary.json")
+    assert not numbers(want, got)
     assert got["progress"]["finished"] == got["progress"]["planned"] == 126
 
 

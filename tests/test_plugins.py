@@ -19,6 +19,7 @@ import codescape as cs
 from codescape import optim
 from codescape.study import plan as pl
 from codescape.study import load_results, reproduce, scale, summarise
+from codescape.study.summary import References
 from codescape.study.documents import render
 from codescape.study.documents.doc import markdown
 
@@ -215,7 +216,7 @@ def test_the_example_joins_the_committed_smoke_store_and_only_its_cells_run(tmp_
     sc = dataclasses.replace(scale("smoke"), algorithms=(EXAMPLE,))
     assert {c.id for t in sc.tasks for c in pl.benchmark_cells(sc, t) if c.algo == EXAMPLE} <= ran
     assert any("/timestep/" in i for i in ran) and any(r["cells"][i]["spec"]["restarts"] for i in ran)  # efficiency
-    s = summarise(load_results(out))  # the report's numbers; its documents without the figures
+    s = summarise(load_results(out), References())  # the report's numbers; its documents without the figures
     for t in sc.tasks:
         b = s["benchmark"][t]
         assert EXAMPLE in b["improvement"] and EXAMPLE in b["added_margin"] and EXAMPLE in b["ranking"]

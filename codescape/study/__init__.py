@@ -23,8 +23,8 @@ from .results import Results
 from .results import load as load_results
 from .runner import InProcess, run_study
 from .scales import PARTS, SCALES, TASKS, Scale, scale
-from .summary import summarise
+from .summary import committed, summarise
 from .tuning import Selection
 
-__all__ = ["reproduce", "run_study", "load_results", "Results", "summarise", "write_report", "Scale", "SCALES",
+__all__ = ["reproduce", "run_study", "load_results", "Results", "summarise", "committed", "write_report", "Scale", "SCALES",
            "PARTS", "TASKS", "scale", "Cell", "execute", "InProcess", "Selection"]

@@ -14,7 +14,7 @@ from pathlib import Path
 from ... import io as cio
 from ..results import Results, load
 from ..scales import from_record
-from ..summary import summarise
+from ..summary import References, committed, summarise
 from . import benchmark as bm
 from . import landscape as ls
 from . import overview as ov
@@ -50,11 +50,14 @@ def render(s: dict, figs: dict | None = None, root: Path | None = None) -> Doc:
     return doc
 
 
-def write_report(results: Results, summary: dict | None = None, out=None) -> Path:
+def write_report(results: Results, summary: dict | None = None, out=None, references: References | None = None) -> Path:
     """Write ``summary.json``, the figures, ``report.md`` and ``report.html`` of ``results`` into
-    ``out`` (default the study directory); returns the path of ``report.html``."""
+    ``out`` (default the study directory); returns the path of ``report.html``. Without a
+    ``summary``, it is computed from ``results`` and ``references`` (default: the committed results
+    of this checkout that its scale compares with, :func:`~codescape.study.summary.committed`)."""
     out = Path(out or results.root)
-    s = summary if summary is not None else summarise(results)
+    refs = references if references is not None else committed(results.scale.name)
+    s = summary if summary is not None else summarise(results, refs)
     figs = draw(s, results, out / "figures")
     cio.save_json(out / "summary.json", s)
     doc = render(s, figs, out)

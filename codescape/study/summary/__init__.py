@@ -1,6 +1,6 @@
-"""The study's summary: every number its report shows, computed from its results alone.
+"""The study's summary: every number its report shows, computed from its results and the references it is handed alone.
 
-``summarise(results)`` walks the plan once over a :class:`~codescape.study.results.Results`
+``summarise(results, references)`` walks the plan once over a :class:`~codescape.study.results.Results`
 (:mod:`.context`) and asks each section for its numbers: the benchmark and its selection,
 margins, grid edges and extensions (:mod:`.benchmark`), the time-step check (:mod:`.timestep`),
 sample efficiency, exploration, the ablation and the best designs (:mod:`.parts`), the landscape
@@ -26,11 +26,11 @@ from .context import Context, References, committed, context
 __all__ = ["summarise", "Context", "References", "context", "committed"]
 
 
-def summarise(results: Results, references: References | None = None) -> dict:
-    """Every number of the study's report (``references``: the committed results it compares
-    with; default those of the checkout in use, :func:`committed`)."""
-    refs = committed(results.scale.name) if references is None else references
-    ctx = context(results, refs)
+def summarise(results: Results, references: References) -> dict:
+    """Every number of the study's report, from ``results`` and the committed results it is handed
+    to compare with (``references``: :func:`committed` reads those of a checkout, ``References()``
+    is none); it reads no file itself."""
+    ctx = context(results, references)
     sc, parts = ctx.sc, set(ctx.parts)
     out: dict = {"scale": sc.name, "tasks": list(ctx.tasks), "parts": list(ctx.parts)}
     out.update(pv.provenance(ctx))
