@@ -23,7 +23,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from codescape import io as cio  # noqa: E402
-from codescape.study.cells import make_task  # noqa: E402
+from codescape.study.jobs import make_task  # noqa: E402
 from codescape.tasks.stability import EXACT  # noqa: E402  (a recorded loss is reproduced this close)
 
 

@@ -5,6 +5,7 @@ building one from its name and settings, checked in the order a user makes error
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import importlib
 import importlib.util
 import os
@@ -79,16 +80,10 @@ def _checked(cls, where: str) -> type[Algorithm]:
 def _import(module: str):
     """The module ``module`` names: an importable one, one of the directory the command runs in,
     one of the clone codescape is installed from (its ``examples/``), or a file ``path/to/file.py``."""
-    import os
-    import sys
-    from pathlib import Path
-
     if module.endswith(".py"):
         path = Path(module).expanduser().resolve()
         if not path.is_file():
             raise FileNotFoundError(f"no file {path}")
-        import hashlib
-
         name = f"codescape_plugin_{path.stem}_{hashlib.sha1(str(path).encode()).hexdigest()[:12]}"
         if name not in sys.modules:
             spec = importlib.util.spec_from_file_location(name, path)

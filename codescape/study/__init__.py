@@ -16,6 +16,7 @@ One direction of flow (``docs/architecture.md``):
 """
 
 from . import packing  # noqa: F401  (registers the ``pack`` kind of cell)
+from . import jobs  # noqa: F401 (registers the built-in kinds of cell)
 from .cells import Cell, execute
 from .documents import write_report
 from .pipeline import reproduce

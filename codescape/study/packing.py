@@ -23,7 +23,8 @@ import shutil
 from pathlib import Path
 
 from .. import io as cio
-from .cells import Cell, cell_dir, register_kind, result_of, task_of
+from .cells import Cell, cell_dir, register_kind
+from .jobs import result_of, task_of
 
 __all__ = ["pack", "members", "run_pack"]
 

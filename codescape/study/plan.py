@@ -235,7 +235,7 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     for t in (t for t in tasks if t in tk.refinable()):
         out.append(Cell("timestep", t, dict(scale.tasks[t]), extra={"init": scale.init_designs, "factors": factors}))
         out += [Cell("timestep", t, dict(scale.tasks[t]), seed=int(src.seed),
-                     extra={"design": f"cells/{src.id}/best.npz", "factors": factors})
+                     extra={"design": src.best, "factors": factors})
                 for src in selected_cells(scale, [t], sel)]
     return out
 
@@ -272,7 +272,7 @@ def stability_cells(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
     each evaluated alone in float64; a cell of its own over the run's ``best.npz``, so that a
     committed store gains it without recomputing a run."""
     extra = {"k": int(scale.stability_k), "eps": float(scale.stability_eps)}
-    return [Cell("stability", c.task, dict(c.task_config), seed=c.seed, extra={"design": f"cells/{c.id}/best.npz", **extra})
+    return [Cell("stability", c.task, dict(c.task_config), seed=c.seed, extra={"design": c.best, **extra})
             for c in reported_cells(scale, parts, tasks, sel)]
 
 
@@ -311,7 +311,7 @@ def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mappin
                   if c.id in finished} if "stability" in parts else None
         found = []
         for c in selected_cells(scale, [t], sel):
-            path = f"cells/{c.id}/best.npz"
+            path = c.best
             if c.id not in finished:
                 continue
             L = finished[c.id]["result"]["best_loss"]

@@ -42,7 +42,7 @@ import time
 from pathlib import Path
 
 from .. import io as cio
-from .cells import Cell, cell_dir, execute, failure_record, inputs
+from .cells import Cell, cell_dir, cell_file, execute, failure_record, inputs
 from .schedule import PlanError, Waits
 
 __all__ = ["RayExecutor", "run_cell_remote"]
@@ -203,7 +203,7 @@ class RayExecutor:
                     yield c, None, failure_record(c, cause, attempts[c.id], traceback_text=tb)
                     continue
                 if files is not None:
-                    own = f"cells/{c.id}/cell.json"
+                    own = cell_file(c.id, "cell.json")
                     marks = [r for r in files if Path(r).name == "cell.json" and r != own] + [own]
                     for rel, data in files.items():
                         if Path(rel).name != "cell.json":

@@ -197,7 +197,7 @@ def best_designs(scale: Scale, tasks, finished: Mapping) -> dict:
                 continue
             L = finished[c.id]["result"]["best_loss"]
             if best is None or L < best[0]:
-                best = (L, f"cells/{c.id}/best.npz")
+                best = (L, c.best)
         if best is not None:
             out[t] = best[1]
     return out

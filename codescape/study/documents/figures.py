@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import definitions as sm
-from ..cells import make_task
+from ..jobs import make_task
 from ..names import colour, label
 from ..results import Results
 from ..scales import TASKS, from_record
@@ -162,8 +162,8 @@ def landscape(s: dict, res: Results, figs: Path) -> dict:
     fig, axes = panels(len(sets))
     for ax, (t, rs) in zip(axes, sets.items()):
         q = rs.column("quality")
-        for reading, colour in (("raw", "tab:blue"), ("unit", "tab:red"), ("clipped", "tab:green")):
-            ax.scatter(q, rs.column(f"ed_{reading}"), s=8, color=colour, label=reading)
+        for reading, c in (("raw", "tab:blue"), ("unit", "tab:red"), ("clipped", "tab:green")):
+            ax.scatter(q, rs.column(f"ed_{reading}"), s=8, color=c, label=reading)
         ax.set_xlabel("region quality (-best loss, confirmed)")
         ax.set_ylabel("effective dimensionality")
         ax.set_yscale("log")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+from ..cells import cell_of
 from ..names import label
 from ..scales import Scale
 from .benchmark import marked
@@ -137,7 +138,7 @@ def reproducibility(doc: Doc, s: dict, sc: Scale, figs: dict):
     if rows:
         doc.table(["design (its run)", "confirmed loss (recorded by its run)", "its loss where the copies ran",
                    "median of the copies", "lowest", "highest", "a copy diverged"],
-                  [[src.removeprefix("cells/").removesuffix("/best.npz"), _g(d.get("recorded")), _g(d["loss"]),
+                  [[cell_of(src), _g(d.get("recorded")), _g(d["loss"]),
                     _g(d["median"]), _g(d["low"]), _g(d["high"]), "yes" if d["diverged"] else "no"] for src, d in rows])
     if st.get("moved"):
         doc.p(f"{st['moved']} of the {st['measured']} designs gave the stability part, evaluated alone again, another "

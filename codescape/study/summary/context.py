@@ -8,7 +8,7 @@ from pathlib import Path
 from .. import plan as pl
 from .. import tuning
 from ... import io as cio
-from ..cells import make_task
+from ..jobs import make_task
 from ..results import CellResult, Results
 from ..scales import Scale
 

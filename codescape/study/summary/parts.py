@@ -7,6 +7,7 @@ import numpy as np
 
 from .. import plan as pl
 from .. import definitions as sm
+from ..cells import cell_file
 from ..names import label
 from ..paper import PAPER
 from .context import Context
@@ -112,7 +113,7 @@ def designs(ctx: Context) -> dict:
         row = ctx.results.row(c.id)
         r, src = row.result, row.result["source"].split("/")
         st = spread.get(r["source"])
-        out.append({"task": c.task, "cell": c.id, "png": f"cells/{c.id}/{r['png']}", "gif": f"cells/{c.id}/{r['gif']}",
+        out.append({"task": c.task, "cell": c.id, "png": cell_file(c.id, r["png"]), "gif": cell_file(c.id, r["gif"]),
                     "loss": r["loss"], "source": r["source"], "algo": src[2], "seed": src[-2],
                     "refined": {f: v for f, v in checked.get(r["source"], {}).items() if f != "1"},
                     "best": ctx.best.get(c.task) == r["source"], "holds": ctx.holding.get(c.task) == r["source"],

@@ -8,6 +8,7 @@ import numpy as np
 
 from .. import definitions as sm
 from .. import plan as pl
+from ..cells import cell_file, cell_of
 from ...tasks.stability import EXACT, TOLERANCE
 from .context import Context
 
@@ -31,7 +32,7 @@ def _selected(ctx: Context, bench: dict, got: dict) -> tuple[dict, dict]:
     for t, b in bench.items():
         medians = {}
         for algo, row in b["rows"].items():
-            rs = [got.get(f"cells/{i}/best.npz") for i in row["cells"]]
+            rs = [got.get(cell_file(i, "best.npz")) for i in row["cells"]]
             per.setdefault(t, {})[algo] = _count(rs)
             if all(r is not None for r in rs) and rs:
                 medians[algo] = [r["median"] for r in rs]
@@ -61,17 +62,17 @@ def _readings(ctx: Context, got: dict) -> dict:
     for t in (t for t in ctx.sc.readings_tasks if t in ctx.tasks):
         for c in pl.readings_cells(ctx.sc, t):
             key = "/".join(str(c.hparams.get(k, v)) for k, v in pl.LITERAL.items())
-            out.setdefault(t, {}).setdefault(key, {}).setdefault(c.algo, []).append(got.get(f"cells/{c.id}/best.npz"))
+            out.setdefault(t, {}).setdefault(key, {}).setdefault(c.algo, []).append(got.get(c.best))
         for c in pl.bounds_cells(ctx.sc, t, ctx.selection):
             out[t].setdefault("bounds", {}).setdefault(f"{c.algo}/{c.hparams.get('bounds', 'clip')}", []).append(
-                got.get(f"cells/{c.id}/best.npz"))
+                got.get(c.best))
     return {t: {k: {a: _count(rs) for a, rs in by.items()} for k, by in groups.items()} for t, groups in out.items()}
 
 
 def _recorded(ctx: Context, src: str) -> float | None:
     """The confirmed loss the run recorded for the design at ``src`` (``cells/<id>/best.npz``): the
     stability part re-evaluates it, maybe on another machine, and may get another loss."""
-    cid = src.removeprefix("cells/").removesuffix("/best.npz")
+    cid = cell_of(src)
     return ctx.results.row(cid).best_loss if cid in ctx.results else None
 
 
@@ -93,7 +94,7 @@ def stability(ctx: Context, s: dict) -> dict:
     if "timestep" in s:
         out["timestep_rank"] = _timestep_ranks(s["timestep"], per)
     if "ablation" in s:
-        out["ablation"] = {k: _count([got.get(f"cells/{i}/best.npz") for i in g["cells"]])
+        out["ablation"] = {k: _count([got.get(cell_file(i, "best.npz")) for i in g["cells"]])
                            for k, g in s["ablation"]["rows"].items()}
     if "readings" in ctx.parts:
         out["readings"] = _readings(ctx, got)
