@@ -13,7 +13,8 @@ the paper's protocol is in the docstrings of the functions below.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 from .. import optim
 from .cells import Cell
@@ -24,7 +25,7 @@ from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, ben
 __all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "planned", "benchmark_tasks", "benchmark_cells",
            "benchmark", "extensions", "grid", "selection", "best_designs", "timestep_cells", "exploration_cells",
            "BASELINES", "VARIANTS", "ALGORITHMS", "ABLATIONS", "algorithms", "compared", "tuned_of", "stability_cells",
-           "reported_cells", "selected_cells", "holding_designs", "HOLDS"]
+           "reported_cells", "selected_cells", "holding_designs", "HOLDS", "Part", "PLAN", "design_cells"]
 
 #: the ablation part's algorithms: the paper's method and its ablations
 ABLATIONS = tuple(optim.names("method", "ablation"))
@@ -166,28 +167,6 @@ def landscape_cells(scale: Scale, tasks) -> list[Cell]:
     return out
 
 
-def stage1(scale: Scale, parts, tasks) -> list[Cell]:
-    cells = []
-    if {"benchmark", "efficiency", "designs", "readings"} & set(parts):
-        cells += init_cells(scale, tasks)
-    if {"benchmark", "efficiency", "designs"} & set(parts):
-        for t in tasks:
-            cells += benchmark_cells(scale, t)
-    if "exploration" in parts and scale.exploration_task in tasks:
-        cells += benchmark_cells(scale, scale.exploration_task)
-    if "ablation" in parts and scale.ablation_task in tasks:
-        cells += ablation_cells(scale)
-        cells += init_cells(scale, [scale.ablation_task])
-    if "landscape" in parts:
-        cells += landscape_cells(scale, tasks)
-    if "readings" in parts:
-        for t in scale.readings_tasks:
-            if t in tasks:
-                cells += benchmark_cells(scale, t)  # CMA-ES / GA's selection for the bounds cells
-                cells += readings_cells(scale, t)
-    return _unique(cells)
-
-
 def efficiency_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     """Each baseline (and each algorithm added to the study, :func:`~.tuning.compared`) at its
     best hyperparameters with the restart rule, up to ``M x B`` (on ``scale.efficiency_tasks``
@@ -257,13 +236,7 @@ def reported_cells(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
     """The optimisation cells whose confirmed bests the report shows: each algorithm's selected
     setting on each task (every seed), and where ``parts`` hold them the ablation, the readings and
     the bounds."""
-    out = selected_cells(scale, tasks, sel)
-    if "ablation" in parts and scale.ablation_task in tasks:
-        out += ablation_cells(scale)
-    if "readings" in parts:
-        for t in (t for t in scale.readings_tasks if t in tasks):
-            out += readings_cells(scale, t) + bounds_cells(scale, t, sel)
-    return _unique(out)
+    return _unique(selected_cells(scale, tasks, sel) + [c for p in _parts(parts) for c in p.reported(scale, tasks, sel)])
 
 
 def stability_cells(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
@@ -274,21 +247,6 @@ def stability_cells(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
     extra = {"k": int(scale.stability_k), "eps": float(scale.stability_eps)}
     return [Cell("stability", c.task, dict(c.task_config), seed=c.seed, extra={"design": c.best, **extra})
             for c in reported_cells(scale, parts, tasks, sel)]
-
-
-def stage2(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
-    cells = []
-    if "benchmark" in parts:
-        cells += timestep_cells(scale, tasks, sel)
-    if "efficiency" in parts:
-        cells += efficiency_cells(scale, tasks, sel)
-    if "readings" in parts:
-        for t in scale.readings_tasks:
-            if t in tasks:
-                cells += bounds_cells(scale, t, sel)
-    if "stability" in parts:
-        cells += stability_cells(scale, parts, tasks, sel)
-    return _unique(cells)
 
 
 #: a design's loss "holds" at the smallest time step when it moves by at most this share of itself
@@ -329,11 +287,9 @@ def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mappin
     return out
 
 
-def stage3(scale: Scale, parts, tasks, best_designs: dict, holding: dict | None = None) -> list[Cell]:
+def design_cells(scale: Scale, tasks, best_designs: dict, holding: dict | None = None) -> list[Cell]:
     """Render each task's best confirmed design (``best_designs``: task -> best.npz path) and,
     where it is another one, its best design whose loss holds (``holding``, :func:`holding_designs`)."""
-    if "designs" not in parts:
-        return []
     out = []
     for t in tasks:
         for d in dict.fromkeys(x for x in ((best_designs or {}).get(t), (holding or {}).get(t)) if x):
@@ -341,14 +297,81 @@ def stage3(scale: Scale, parts, tasks, best_designs: dict, holding: dict | None 
     return out
 
 
+def _none(*args) -> list:
+    return []
+
+
+@dataclass(frozen=True)
+class Part:
+    """What one part of the study runs, as the plan sees it: the tasks whose benchmark grid it
+    runs (``grids``: ``(scale, tasks)``; the grid's extensions past an edge come with it), its own
+    cells of stage 1 (``stage1``: ``(scale, tasks)``), of stage 2, which need the benchmark's
+    selection (``stage2``: ``(scale, parts, tasks, selection)``), and of stage 3, which need the
+    best designs (``stage3``: ``(scale, tasks, best, holding)``); ``reported``: ``(scale, tasks,
+    selection)``, its runs whose bests the report shows beside the selected settings'. The summary and the documents
+    declare their own column for each part."""
+
+    name: str
+    grids: Callable = _none
+    reported: Callable = _none
+    stage1: Callable = _none
+    stage2: Callable = _none
+    stage3: Callable = _none
+
+
+def _all(sc: Scale, tasks) -> list:
+    return list(tasks)
+
+
+def _readings_tasks(sc: Scale, tasks) -> list:
+    return [t for t in sc.readings_tasks if t in tasks]
+
+
+#: the study's parts as the plan runs them, in the order of :data:`~.scales.PARTS`
+PLAN = {p.name: p for p in (
+    Part("benchmark", grids=_all, stage1=init_cells, stage2=lambda sc, parts, tasks, sel: timestep_cells(sc, tasks, sel)),
+    Part("efficiency", grids=_all, stage1=init_cells,
+         stage2=lambda sc, parts, tasks, sel: efficiency_cells(sc, tasks, sel)),
+    Part("exploration", grids=lambda sc, tasks: [sc.exploration_task] if sc.exploration_task in tasks else []),
+    Part("ablation", reported=lambda sc, tasks, sel: ablation_cells(sc) if sc.ablation_task in tasks else [],
+         stage1=lambda sc, tasks: (ablation_cells(sc) + init_cells(sc, [sc.ablation_task])
+                                               if sc.ablation_task in tasks else [])),
+    Part("landscape", stage1=landscape_cells),
+    Part("readings", grids=_readings_tasks,  # CMA-ES / GA's selection for the bounds cells
+         reported=lambda sc, tasks, sel: [c for t in _readings_tasks(sc, tasks)
+                                          for c in readings_cells(sc, t) + bounds_cells(sc, t, sel)],
+         stage1=lambda sc, tasks: init_cells(sc, tasks) + [c for t in _readings_tasks(sc, tasks)
+                                                            for c in readings_cells(sc, t)],
+         stage2=lambda sc, parts, tasks, sel: [c for t in _readings_tasks(sc, tasks) for c in bounds_cells(sc, t, sel)]),
+    Part("designs", grids=_all, stage1=init_cells, stage3=design_cells),
+    Part("stability", stage2=lambda sc, parts, tasks, sel: stability_cells(sc, parts, tasks, sel)),
+)}
+assert tuple(PLAN) == PARTS, "every part of scales.PARTS is planned, in its order"
+
+
+def _parts(parts) -> list[Part]:
+    return [PLAN[p] for p in PARTS if p in set(parts)]
+
+
+def stage1(scale: Scale, parts, tasks) -> list[Cell]:
+    """Stage 1, which needs nothing: each part's own cells and the benchmark grids it runs."""
+    return _unique([c for p in _parts(parts) for c in
+                    p.stage1(scale, tasks) + [c for t in p.grids(scale, tasks) for c in benchmark_cells(scale, t)]])
+
+
+def stage2(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
+    """Stage 2, which needs the benchmark's selection ``sel``."""
+    return _unique([c for p in _parts(parts) for c in p.stage2(scale, parts, tasks, sel)])
+
+
+def stage3(scale: Scale, parts, tasks, best_designs: dict, holding: dict | None = None) -> list[Cell]:
+    """Stage 3, which needs each task's best designs (:func:`best_designs`, :func:`holding_designs`)."""
+    return _unique([c for p in _parts(parts) for c in p.stage3(scale, tasks, best_designs, holding)])
+
+
 def benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
     """The tasks whose benchmark grid stage 1 runs (so whose grid may be extended)."""
-    out = list(tasks) if {"benchmark", "efficiency", "designs"} & set(parts) else []
-    if "exploration" in parts and sc.exploration_task in tasks:
-        out.append(sc.exploration_task)
-    if "readings" in parts:
-        out += [t for t in sc.readings_tasks if t in tasks]
-    return list(dict.fromkeys(out))
+    return list(dict.fromkeys(t for p in _parts(parts) for t in p.grids(sc, tasks)))
 
 
 def planned(sc: Scale, parts, tasks, finished: Mapping) -> dict[str, list]:
@@ -360,11 +383,10 @@ def planned(sc: Scale, parts, tasks, finished: Mapping) -> dict[str, list]:
     best = best_designs(sc, tasks, finished)
     holding = holding_designs(sc, parts, tasks, sel, finished)
     out = {}
-    for part in parts:
-        cells = stage1(sc, [part], tasks) + [c for t in benchmark_tasks(sc, [part], tasks) for c in bench[t]]
-        cells += (stage2(sc, [part], tasks, sel) if part != "stability" else stability_cells(sc, parts, tasks, sel))
-        cells += stage3(sc, [part], tasks, best, holding)
-        out[part] = list({c.id: c for c in cells}.values())
+    for p in _parts(parts):
+        cells = p.stage1(sc, tasks) + [c for t in p.grids(sc, tasks) for c in bench[t]]
+        cells += p.stage2(sc, parts, tasks, sel) + p.stage3(sc, tasks, best, holding)
+        out[p.name] = list({c.id: c for c in cells}.values())
     return out
 
 
