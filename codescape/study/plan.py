@@ -341,7 +341,7 @@ PLAN = {p.name: p for p in (
          reported=lambda sc, tasks, sel: [c for t in _readings_tasks(sc, tasks)
                                           for c in readings_cells(sc, t) + bounds_cells(sc, t, sel)],
          stage1=lambda sc, tasks: init_cells(sc, tasks) + [c for t in _readings_tasks(sc, tasks)
-                                                            for c in readings_cells(sc, t)],
+                                                            for c in benchmark_cells(sc, t) + readings_cells(sc, t)],
          stage2=lambda sc, parts, tasks, sel: [c for t in _readings_tasks(sc, tasks) for c in bounds_cells(sc, t, sel)]),
     Part("designs", grids=_all, stage1=init_cells, stage3=design_cells),
     Part("stability", stage2=lambda sc, parts, tasks, sel: stability_cells(sc, parts, tasks, sel)),
@@ -384,7 +384,8 @@ def planned(sc: Scale, parts, tasks, finished: Mapping) -> dict[str, list]:
     holding = holding_designs(sc, parts, tasks, sel, finished)
     out = {}
     for p in _parts(parts):
-        cells = p.stage1(sc, tasks) + [c for t in p.grids(sc, tasks) for c in bench[t]]
+        grids = p.grids(sc, tasks)
+        cells = p.stage1(sc, tasks) + [c for t in grids for c in benchmark_cells(sc, t)] + [c for t in grids for c in bench[t]]
         cells += p.stage2(sc, parts, tasks, sel) + p.stage3(sc, tasks, best, holding)
         out[p.name] = list({c.id: c for c in cells}.values())
     return out

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ... import io as cio
 from ..results import Results, load
-from ..scales import from_record
+from ..scales import PARTS, from_record
 from ..summary import References, committed, summarise
 from . import benchmark as bm
 from . import landscape as ls
@@ -22,7 +22,23 @@ from . import parts as pt
 from .doc import Doc, markdown, page
 from .figures import draw
 
-__all__ = ["render", "write_report", "report"]
+__all__ = ["render", "write_report", "report", "SECTIONS"]
+
+
+#: each part's column in the report: its sections, each ``(doc, summary, scale, figures)``, written
+#: once however many parts share it, in the order of :data:`~..scales.PARTS` (the stability part's
+#: numbers stand in the other sections and in the reproducibility section)
+SECTIONS = {
+    "benchmark": (bm.benchmark,),
+    "efficiency": (bm.benchmark, pt.efficiency),
+    "exploration": (pt.exploration,),
+    "ablation": (pt.ablation,),
+    "landscape": (ls.landscape,),
+    "readings": (ls.readings,),
+    "designs": (bm.benchmark, pt.designs),
+    "stability": (),
+}
+assert tuple(SECTIONS) == PARTS, "every part of scales.PARTS has its report sections, in its order"
 
 
 def render(s: dict, figs: dict | None = None, root: Path | None = None) -> Doc:
@@ -34,15 +50,12 @@ def render(s: dict, figs: dict | None = None, root: Path | None = None) -> Doc:
     ov.progress(doc, s)
     bm.headline(doc, s, sc)
     ov.overview(doc, s, sc)
-    if {"benchmark", "efficiency", "designs"} & parts:
-        bm.benchmark(doc, s, sc, figs)
-    pt.efficiency(doc, s, sc, figs)
-    pt.exploration(doc, s, sc, figs)
-    pt.ablation(doc, s, sc, figs)
-    if "landscape" in parts:
-        ls.landscape(doc, s, sc, figs)
-    ls.readings(doc, s, sc, figs)
-    pt.designs(doc, s, sc, figs)
+    done: set = set()
+    for part in (p for p in PARTS if p in parts):
+        for section in SECTIONS[part]:
+            if section not in done:
+                done.add(section)
+                section(doc, s, sc, figs)
     pt.reproducibility(doc, s, sc, figs)
     ov.compute(doc, s)
     ov.failed(doc, s)

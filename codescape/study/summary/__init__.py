@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from ...runs import normalise
 from ..results import Results
+from ..scales import PARTS
 from . import benchmark as bm
 from . import landscape as ls
 from . import parts as pt
@@ -23,7 +24,33 @@ from . import stability as sb
 from . import timestep as ts
 from .context import Context, References, committed, context
 
-__all__ = ["summarise", "Context", "References", "context", "committed"]
+__all__ = ["summarise", "Context", "References", "context", "committed", "SECTIONS"]
+
+
+def _benchmark(ctx: Context, out: dict) -> dict:
+    """The benchmark's numbers, which the benchmark, efficiency and designs parts share."""
+    got = bm.benchmark(ctx)
+    bench = got.pop("benchmark")
+    return {**got, **bm.compare(ctx, bench), **bm.held_out(ctx), **ts.timestep(ctx), "benchmark": bench}
+
+
+def _readings(ctx: Context, out: dict) -> dict:
+    return {**ls.readings(ctx), "diagnostics_cells": ls.diagnostics_cells(ctx), **ls.why_literal_loses(ctx)}
+
+
+#: each part's column in the summary: the sections it adds, each ``(context, the summary so far) ->
+#: its numbers``, run once however many parts share it, in the order of :data:`~..scales.PARTS`
+SECTIONS = {
+    "benchmark": (_benchmark,),
+    "efficiency": (_benchmark, lambda ctx, out: pt.efficiency(ctx, out["benchmark"])),
+    "exploration": (lambda ctx, out: pt.exploration(ctx) if ctx.sc.exploration_task in ctx.tasks else {},),
+    "ablation": (lambda ctx, out: pt.ablation(ctx) if ctx.sc.ablation_task in ctx.tasks else {},),
+    "landscape": (lambda ctx, out: ls.landscape(ctx, ls.region_sets(ctx)),),
+    "readings": (_readings,),
+    "designs": (_benchmark, lambda ctx, out: pt.designs(ctx)),
+    "stability": (lambda ctx, out: sb.stability(ctx, out),),
+}
+assert tuple(SECTIONS) == PARTS, "every part of scales.PARTS has its summary sections, in its order"
 
 
 def summarise(results: Results, references: References) -> dict:
@@ -38,29 +65,11 @@ def summarise(results: Results, references: References) -> dict:
     out.update(pv.deviations(sc, ctx.tasks))
     out.update(pv.minutes(ctx))
     out["task_info"] = {t: {"dim": ctx.dim(t), "population": ctx.population(t)} for t in ctx.tasks}
-    bench: dict = {}
-    if {"benchmark", "efficiency", "designs"} & parts:
-        got = bm.benchmark(ctx)
-        bench = got.pop("benchmark")
-        out.update(got)
-        out.update(bm.compare(ctx, bench))
-        out.update(bm.held_out(ctx))
-        out.update(ts.timestep(ctx))
-    out["benchmark"] = bench
-    if "efficiency" in parts:
-        out.update(pt.efficiency(ctx, bench))
-    if "exploration" in parts and sc.exploration_task in ctx.tasks:
-        out.update(pt.exploration(ctx))
-    if "ablation" in parts and sc.ablation_task in ctx.tasks:
-        out.update(pt.ablation(ctx))
-    if "landscape" in parts:
-        out.update(ls.landscape(ctx, ls.region_sets(ctx)))
-    if "readings" in parts:
-        out.update(ls.readings(ctx))
-        out["diagnostics_cells"] = ls.diagnostics_cells(ctx)
-        out.update(ls.why_literal_loses(ctx))
-    if "designs" in parts:
-        out.update(pt.designs(ctx))
-    if "stability" in parts:
-        out.update(sb.stability(ctx, out))
+    done: set = set()
+    for part in (p for p in PARTS if p in parts):
+        for section in SECTIONS[part]:
+            if section not in done:
+                done.add(section)
+                out.update(section(ctx, out))
+    out.setdefault("benchmark", {})
     return normalise(out)
