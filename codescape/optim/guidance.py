@@ -145,10 +145,13 @@ class Term:
     (:data:`STAGES`) it defines; each returns the values of the :class:`Tell` it changes."""
 
     field = ""
+    #: the field's value that turns the term on (None: any value but 0, None or "")
+    value = None
 
     @classmethod
     def on(cls, algo) -> bool:
-        return bool(getattr(algo, cls.field))
+        v = getattr(algo, cls.field)
+        return bool(v) if cls.value is None else v == cls.value
 
     def carry(self, x):
         """What the term keeps in the state's ``extra`` from one tell to the next (``x``: the particles)."""
@@ -199,11 +202,7 @@ class ChaosTrust(Term):
 
 
 class Clip(Term):
-    field = "grad_norm"
-
-    @classmethod
-    def on(cls, algo) -> bool:
-        return algo.grad_norm == "clip"
+    field, value = "grad_norm", "clip"
 
     def normed(self, t):
         return {"G": t.G * clip_factor(t.norm)}
@@ -229,11 +228,7 @@ class Shrinkage(Term):
 
 class Reseed(Term):
     """``dead="reseed"``: a dead region restarts from the ``P`` best particles, with isotropic steps."""
-    field = "dead"
-
-    @classmethod
-    def on(cls, algo) -> bool:
-        return algo.dead == "reseed"
+    field, value = "dead", "reseed"
 
     def move(self, t):
         R, P, n = t.X.shape
@@ -244,11 +239,7 @@ class Reseed(Term):
 
 class Trust(Term):
     """``trust``: a move at most ``trust`` long, ``step * sigma`` scaled down to it."""
-    field = "trust"
-
-    @classmethod
-    def on(cls, algo) -> bool:
-        return algo.trust is not None
+    field = "trust"  # None: off (validate asks for trust > 0 otherwise)
 
     def move(self, t):
         size = t.hp["sigma"] * jnp.linalg.norm(t.step, axis=2, keepdims=True)

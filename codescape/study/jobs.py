@@ -147,8 +147,7 @@ def _timestep(cell: Cell, d: Path, root: Path) -> dict:
     losses = {}
     for f in [1, *cell.extra["factors"]]:
         # factor 1 is the cell's own task, whose confirmation program the study has compiled already
-        fine = task if f == 1 else _make_task(cell.task, json.dumps(tasks.refined(cell.task, int(f), **cell.task_config),
-                                                                    sort_keys=True))
+        fine = task if f == 1 else make_task(cell.task, tasks.refined(cell.task, int(f), **cell.task_config))
         L = fine.confirm(X)
         losses[str(int(f))] = _finite_mean(L) if init else float(L[0])
     return {"losses": losses, "source": cell.extra.get("design", "init")}

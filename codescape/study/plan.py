@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from .. import optim
 from .cells import Cell
-from .scales import PARTS, READINGS, TASKS, Scale
+from .scales import PARTS, READINGS, TASKS, Scale, in_order
 from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, benchmark, benchmark_cells, best_designs,
                      compared, extensions, grid, population_of, run_cell, selection, tuned_of)
 
@@ -350,7 +350,7 @@ assert tuple(PLAN) == PARTS, "every part of scales.PARTS is planned, in its orde
 
 
 def _parts(parts) -> list[Part]:
-    return [PLAN[p] for p in PARTS if p in set(parts)]
+    return [PLAN[p] for p in in_order(parts)]
 
 
 def stage1(scale: Scale, parts, tasks) -> list[Cell]:

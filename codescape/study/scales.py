@@ -20,6 +20,17 @@ TASKS = ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_32
 #: the study's parts, in the order they run (``--only`` takes these names and task names)
 PARTS = ("benchmark", "efficiency", "exploration", "ablation", "landscape", "readings", "designs", "stability")
 
+
+def in_order(parts) -> list[str]:
+    """The names among ``parts`` in the order of :data:`PARTS` (each layer's table of parts is walked so)."""
+    return [p for p in PARTS if p in set(parts)]
+
+
+def sections(table: dict, parts) -> list:
+    """The sections a layer's per-part table (``part -> tuple of sections``) lists for ``parts``, in
+    the order of :data:`PARTS`, each once however many parts share it."""
+    return list(dict.fromkeys(s for p in in_order(parts) for s in table[p]))
+
 #: GC-PFO readings the study compares (``readings`` part): (cov_from, loss_scaling, grad_norm)
 READINGS = tuple(
     (c, s, g) for c in ("resampled", "evaluated") for s in ("raw", "standardize") for g in ("raw", "unit")

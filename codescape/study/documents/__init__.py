@@ -13,7 +13,7 @@ from pathlib import Path
 
 from ... import io as cio
 from ..results import Results, load
-from ..scales import PARTS, from_record
+from ..scales import PARTS, from_record, sections
 from ..summary import References, committed, summarise
 from . import benchmark as bm
 from . import landscape as ls
@@ -50,12 +50,8 @@ def render(s: dict, figs: dict | None = None, root: Path | None = None) -> Doc:
     ov.progress(doc, s)
     bm.headline(doc, s, sc)
     ov.overview(doc, s, sc)
-    done: set = set()
-    for part in (p for p in PARTS if p in parts):
-        for section in SECTIONS[part]:
-            if section not in done:
-                done.add(section)
-                section(doc, s, sc, figs)
+    for section in sections(SECTIONS, parts):
+        section(doc, s, sc, figs)
     pt.reproducibility(doc, s, sc, figs)
     ov.compute(doc, s)
     ov.failed(doc, s)

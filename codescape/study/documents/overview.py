@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 
-from ..scales import Scale
+from ..scales import PAPER, Scale
 from ..summary.provenance import MINUTE_GROUPS
 from .doc import Doc
 
@@ -18,8 +18,6 @@ PLUMBING_BUDGET = 1000
 
 def scope(doc: Doc, s: dict, sc: Scale):
     """One plain sentence, first: what a study at this scale can show and what it cannot."""
-    from ..scales import PAPER
-
     tasks = s["tasks"]
     budgets = sorted({int(sc.budget[t]) for t in tasks})
     sizes = f"B = {' to '.join(f'{b:,}' for b in dict.fromkeys([budgets[0], budgets[-1]]))} evaluations per run, " \

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from ...runs import normalise
 from ..results import Results
-from ..scales import PARTS
+from ..scales import PARTS, sections
 from . import benchmark as bm
 from . import landscape as ls
 from . import parts as pt
@@ -65,11 +65,7 @@ def summarise(results: Results, references: References) -> dict:
     out.update(pv.deviations(sc, ctx.tasks))
     out.update(pv.minutes(ctx))
     out["task_info"] = {t: {"dim": ctx.dim(t), "population": ctx.population(t)} for t in ctx.tasks}
-    done: set = set()
-    for part in (p for p in PARTS if p in parts):
-        for section in SECTIONS[part]:
-            if section not in done:
-                done.add(section)
-                out.update(section(ctx, out))
+    for section in sections(SECTIONS, parts):
+        out.update(section(ctx, out))
     out.setdefault("benchmark", {})
     return normalise(out)
