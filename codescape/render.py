@@ -138,50 +138,15 @@ def render_manipulation(ro: ManipulationRollout, out, fps: int = 30, env: int | 
     ``strip`` frames of ``env``, or with ``env=None`` the final frame of every
     environment.
     """
-    import math
-
-    from matplotlib.patches import Ellipse, FancyArrowPatch
-
-    plt, LineCollection = _mpl()
+    plt, _ = _mpl()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    a, b = ro.springs[:, 0], ro.springs[:, 1]
-    upper, wall = ro.upper, ro.wall
-    tmax = max(ro.torque_max, 1e-9)
-
-    def draw(ax, k, e):
-        ax.clear()
-        f = ro.fingers[k, :, :, e]
-        ax.axhspan(-1, 0, color="0.85")
-        ax.axvline(-wall, color="0.3", lw=2)
-        ax.axvline(wall, color="0.3", lw=2)
-        seg = np.stack([f[a], f[b]], axis=1)
-        colours = np.where(upper[:, None], np.array([[0.12, 0.47, 0.71, 1]]), np.array([[1.0, 0.5, 0.05, 1]]))
-        ax.add_collection(LineCollection(seg, colors=colours, linewidths=1.0))
-        ax.scatter(f[ro.fixed, 0], f[ro.fixed, 1], c="k", s=12, zorder=3)
-        c, th = ro.centre[k, :, e], float(ro.theta[k, e])
-        ax.add_patch(Ellipse(c, 2 * ro.a[e], 2 * ro.b[e], angle=math.degrees(th), fc="0.75", ec="k", zorder=2))
-        ax.plot([c[0], c[0] + ro.a[e] * math.cos(th)], [c[1], c[1] + ro.a[e] * math.sin(th)], "r-", lw=2, zorder=4)
-        tt = ro.theta_target
-        ax.plot([c[0], c[0] + ro.a[e] * math.cos(tt)], [c[1], c[1] + ro.a[e] * math.sin(tt)], "g--", lw=1.5, zorder=4)
-        tau = float(ro.torque[k, e])
-        if abs(tau) > 0:
-            rad = 0.6 * ro.b[e]
-            span = 2.5 * abs(tau) / tmax
-            start = np.array([c[0] + rad, c[1]])
-            end = np.array([c[0] + rad * math.cos(math.copysign(span, tau)), c[1] + rad * math.sin(math.copysign(span, tau))])
-            ax.add_patch(FancyArrowPatch(start, end, connectionstyle=f"arc3,rad={0.4 * math.copysign(1, tau)}",
-                                         arrowstyle="->", mutation_scale=12, color="purple", lw=1.5, zorder=5))
-        ax.set_xlim(-wall - 0.3, wall + 0.3)
-        ax.set_ylim(-0.3, float(ro.fingers[..., 1, :].max()) + 0.5)
-        ax.set_aspect("equal")
-        ax.set_title(f"env {e}  t = {ro.times[k]:.2f} s  theta = {math.degrees(th):.0f} deg", fontsize=8)
 
     suffix = out.suffix.lower()
     if suffix == ".gif":
         fig, ax = plt.subplots(figsize=(5, 4.5))
         e = 0 if env is None else env
-        _save_anim(fig, lambda k: draw(ax, k, e), range(ro.fingers.shape[0]), out, fps)
+        _save_anim(fig, lambda k: _draw_hand(ax, ro, k, e), range(ro.fingers.shape[0]), out, fps)
     elif suffix in (".png", ".pdf", ".svg"):
         if env is None:
             envs = list(range(ro.fingers.shape[-1]))
@@ -191,10 +156,58 @@ def render_manipulation(ro: ManipulationRollout, out, fps: int = 30, env: int | 
             envs = [env] * len(ks)
         fig, axes = plt.subplots(1, len(ks), figsize=(2.6 * len(ks), 2.8), squeeze=False)
         for ax, k, e in zip(axes[0], ks, envs):
-            draw(ax, k, e)
+            _draw_hand(ax, ro, k, e)
             ax.set_xticks([])
             ax.set_yticks([])
         fig.suptitle(f"{ro.name}  loss = {ro.loss:.4f}", fontsize=9)
         _save_still(fig, out, 120)
     plt.close("all")
     return out
+
+
+def _draw_hand(ax, ro: ManipulationRollout, k: int, e: int):
+    """Frame ``k`` of environment ``e``: ground, walls, the fingers, the ellipse with its
+    orientation (red) and the target's (dashed green), and the torque's arc."""
+    import math
+
+    from matplotlib.patches import Ellipse
+
+    _, LineCollection = _mpl()
+    ax.clear()
+    f = ro.fingers[k, :, :, e]
+    wall = ro.wall
+    ax.axhspan(-1, 0, color="0.85")
+    ax.axvline(-wall, color="0.3", lw=2)
+    ax.axvline(wall, color="0.3", lw=2)
+    a, b = ro.springs[:, 0], ro.springs[:, 1]
+    seg = np.stack([f[a], f[b]], axis=1)
+    colours = np.where(ro.upper[:, None], np.array([[0.12, 0.47, 0.71, 1]]), np.array([[1.0, 0.5, 0.05, 1]]))
+    ax.add_collection(LineCollection(seg, colors=colours, linewidths=1.0))
+    ax.scatter(f[ro.fixed, 0], f[ro.fixed, 1], c="k", s=12, zorder=3)
+    c, th = ro.centre[k, :, e], float(ro.theta[k, e])
+    ax.add_patch(Ellipse(c, 2 * ro.a[e], 2 * ro.b[e], angle=math.degrees(th), fc="0.75", ec="k", zorder=2))
+    ax.plot([c[0], c[0] + ro.a[e] * math.cos(th)], [c[1], c[1] + ro.a[e] * math.sin(th)], "r-", lw=2, zorder=4)
+    tt = ro.theta_target
+    ax.plot([c[0], c[0] + ro.a[e] * math.cos(tt)], [c[1], c[1] + ro.a[e] * math.sin(tt)], "g--", lw=1.5, zorder=4)
+    _torque_arc(ax, ro, c, float(ro.torque[k, e]), e)
+    ax.set_xlim(-wall - 0.3, wall + 0.3)
+    ax.set_ylim(-0.3, float(ro.fingers[..., 1, :].max()) + 0.5)
+    ax.set_aspect("equal")
+    ax.set_title(f"env {e}  t = {ro.times[k]:.2f} s  theta = {math.degrees(th):.0f} deg", fontsize=8)
+
+
+def _torque_arc(ax, ro: ManipulationRollout, c, tau: float, e: int):
+    """The torque on the ellipse as an arc arrow around ``c``, its length in proportion to
+    ``|tau|`` against the task's largest torque (none for no torque)."""
+    import math
+
+    from matplotlib.patches import FancyArrowPatch
+
+    if not abs(tau) > 0:
+        return
+    rad = 0.6 * ro.b[e]
+    span = 2.5 * abs(tau) / max(ro.torque_max, 1e-9)
+    start = np.array([c[0] + rad, c[1]])
+    end = np.array([c[0] + rad * math.cos(math.copysign(span, tau)), c[1] + rad * math.sin(math.copysign(span, tau))])
+    ax.add_patch(FancyArrowPatch(start, end, connectionstyle=f"arc3,rad={0.4 * math.copysign(1, tau)}",
+                                 arrowstyle="->", mutation_scale=12, color="purple", lw=1.5, zorder=5))

@@ -35,15 +35,25 @@ def _imports(path: Path):
                 yield a.name, [], id(node) in lazy
 
 
-def test_no_file_over_about_400_lines():
-    long = {str(f.relative_to(ROOT)): n for f in FILES if (n := len(f.read_text().splitlines())) > 420}
+def test_no_file_over_400_lines():
+    long = {str(f.relative_to(ROOT)): n for f in FILES if (n := len(f.read_text().splitlines())) > 400}
     assert not long, long
 
 
-def test_no_function_over_100_lines():
-    long = [f"{f.relative_to(ROOT)}: {n.name} ({n.end_lineno - n.lineno + 1} lines)" for f in FILES
+def _code_lines(fn) -> int:
+    """A function's lines from its ``def`` to its end, its docstring left out (a docstring
+    documents the function; it adds no logic)."""
+    n = fn.end_lineno - fn.lineno + 1
+    first = fn.body[0]
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+        n -= first.end_lineno - first.lineno + 1
+    return n
+
+
+def test_no_function_over_60_lines():
+    long = [f"{f.relative_to(ROOT)}: {n.name} ({_code_lines(n)} lines)" for f in FILES
             for n in ast.walk(ast.parse(f.read_text()))
-            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and n.end_lineno - n.lineno + 1 > 100]
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) and _code_lines(n) > 60]
     assert not long, long
 
 

@@ -25,7 +25,8 @@ from ..runs import RunDir
 from . import compiled
 from .archive import Archive, confirmation_points
 from .registry import check_algorithm
-from .loop import STABILITY_K, LoopState, _finish, _fold, _plan
+from .loop import STABILITY_K, LoopState, _finish, _fold
+from .runplan import plan_run
 from .result import Progress, Result
 
 __all__ = ["optimize_many", "run_name"]
@@ -64,26 +65,8 @@ def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budg
       hyperparameter combination (the order of :func:`itertools.product`).
     """
     hparams = {k: list(v) for k, v in (hparams or {}).items()}
-    seeds = [int(s) for s in seeds]
-    if not seeds:
-        raise ValueError("optimize_many needs at least one seed")
-    if any(k in ("restarts", "patience", "max_restart_iterations") for k in fixed):
-        raise ValueError("optimize_many runs without restarts; use optimize for each restarting run")
-    combos = [dict(zip(hparams, vals)) for vals in itertools.product(*hparams.values())] or [{}]
-    # the algorithm and its settings first, then the runs' budget (loop.check_algorithm)
-    cls = [check_algorithm(algo, {**fixed, **hp}) for hp in combos][0]
-    numeric = set(cls.numeric)
-    bad = sorted(set(hparams) - numeric)
-    if bad:
-        raise ValueError(f"optimize_many sweeps numeric hyperparameters only; {bad} are not among "
-                         f"{sorted(numeric)} of {cls.name} (pass static choices as keywords)")
-    plans = []
-    for hp in combos:
-        for seed in seeds:
-            plans.append(_plan(task, algo, budget, seed, population, False, 10, 250, {**fixed, **hp}))
+    plans = _plans(task, algo, [int(s) for s in seeds], hparams, budget, population, fixed)
     base = plans[0].base
-    if any(p.base.static() != base.static() for p in plans):
-        raise ValueError("every run of optimize_many must share the algorithm's static choices")
     plan0 = plans[0]
     R, dim, K = len(plans), task.dim, int(archive_size)
     states = [p.start(0, 0)[1] for p in plans]
@@ -108,15 +91,40 @@ def optimize_many(task, algo: str, seeds=(0,), hparams: dict | None = None, budg
             _fold(task, p, ls, [jax.tree_util.tree_map(lambda a: a[r], o) for o in per_iter], points, t_start)
         bar.update(sum(ls.evals for ls in lss), min(ls.best_loss for ls in lss), lss[0].it)
     bar.close()
+    return _results(task, plans, lss, stacked, hparams, out, confirm, K)
+
+
+def _plans(task, algo, seeds: list[int], hparams: dict, budget, population, fixed: dict) -> list:
+    """One run plan per hyperparameter combination and seed (seeds fastest), checked: the
+    algorithm and its settings first, then the runs' budget (``registry.check_algorithm``)."""
+    if not seeds:
+        raise ValueError("optimize_many needs at least one seed")
+    if any(k in ("restarts", "patience", "max_restart_iterations") for k in fixed):
+        raise ValueError("optimize_many runs without restarts; use optimize for each restarting run")
+    combos = [dict(zip(hparams, vals)) for vals in itertools.product(*hparams.values())] or [{}]
+    cls = [check_algorithm(algo, {**fixed, **hp}) for hp in combos][0]
+    numeric = set(cls.numeric)
+    bad = sorted(set(hparams) - numeric)
+    if bad:
+        raise ValueError(f"optimize_many sweeps numeric hyperparameters only; {bad} are not among "
+                         f"{sorted(numeric)} of {cls.name} (pass static choices as keywords)")
+    plans = [plan_run(task, algo, budget, seed, population, False, 10, 250, {**fixed, **hp})
+             for hp in combos for seed in seeds]
+    if any(p.base.static() != plans[0].base.static() for p in plans):
+        raise ValueError("every run of optimize_many must share the algorithm's static choices")
+    return plans
+
+
+def _results(task, plans, lss, stacked, hparams: dict, out, confirm: bool, K: int) -> list[Result]:
+    """Each run's :class:`Result` from its slice of the stacked states, each written to
+    ``out/<run_name>/`` when ``out`` is given."""
     results = []
     for r, (p, ls) in enumerate(zip(plans, lss)):
         state = jax.tree_util.tree_map(lambda a: a[r], stacked)
-        algo_r = dataclasses.replace(p.base)
         record = {**p.record(), "confirm": bool(confirm), "archive_size": K, "optimize_many": True}
         run = None
         if out is not None:
-            hp = {k: getattr(p.base, k) for k in hparams}
-            run = RunDir(Path(out) / run_name(p.seed, hp))
+            run = RunDir(Path(out) / run_name(p.seed, {k: getattr(p.base, k) for k in hparams}))
             run.write_record(record)
-        results.append(_finish(task, ls, state, algo_r, record, run, copies=STABILITY_K))
+        results.append(_finish(task, ls, state, dataclasses.replace(p.base), record, run, copies=STABILITY_K))
     return results

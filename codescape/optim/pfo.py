@@ -79,6 +79,7 @@ from . import guidance
 from .base import Algorithm
 from .registry import register
 from .covariance import bias, gradient_eigenpairs, pow2_scale
+from .pfo_options import OPTIONS, SWITCHES, check_options
 from .resampling import resampling_probabilities, temperature
 
 __all__ = [
@@ -90,22 +91,9 @@ __all__ = [
     "bias",
     "gradient_eigenpairs",
     "DIAGNOSTICS",
+    "SWITCHES",
+    "OPTIONS",
 ]
-
-COV_FROM = ("resampled", "evaluated")
-LOSS_SCALING = ("raw", "standardize")
-ZERO_GRAD = ("keep", "isotropic")
-GRAD_NORM = ("raw", "unit", "clip")
-STEP = ("literal", "sqrt")
-DEAD = ("keep", "reseed")
-#: the paper's readings, read at run time from a bool in ``state.hp`` so that the study's sweep over
-#: them shares one program: (field, value, the bool's name); the options beyond the paper
-#: (``grad_norm="clip"`` among them) are terms instead, compiled in only when on (``guidance.TERMS``)
-SWITCHES = (("cov_from", "resampled", "cov_resampled"), ("loss_scaling", "standardize", "loss_standardize"),
-            ("grad_norm", "unit", "grad_unit"), ("zero_grad", "isotropic", "zero_isotropic"))
-
-#: the options beyond the paper with a value (on when above 0): the value is read from the state
-OPTIONS = ("shrinkage", "grad_step", "chaos_trust", "selection_cov", "momentum")
 
 #: per-region diagnostics recorded at every ``tell`` (:meth:`GCPFO.diagnostics`)
 DIAGNOSTICS = ("survivors", "ed", "lam_max", "step_rms", "on_bounds", "frozen", "nonfinite", "reseeded", "trust")
@@ -162,12 +150,12 @@ class GCPFO(Algorithm):
     uses_grad: ClassVar[bool] = True
     numeric: ClassVar[tuple[str, ...]] = ("sigma", "kappa", "eps", "init_spread", "shrinkage", "grad_step", "trust",
                                           "chaos_trust", "selection_cov", "momentum")
+    reads_iterations: ClassVar[bool] = False  # the schedules read state.hp["iterations"]
 
     @classmethod
     def study_grid(cls, scale, task: str) -> list[tuple[dict, int | None]]:
         """One setting, the paper's: the scale's particles per region and sigma (paper: 50, 0.2)."""
         return [({"particles": scale.particles, "sigma": scale.sigma}, scale.population.get(task))]
-    reads_iterations: ClassVar[bool] = False  # the schedules read state.hp["iterations"]
 
     particles: int = 50
     sigma: float = 0.2
@@ -192,35 +180,7 @@ class GCPFO(Algorithm):
         return self.sigma if self.init_spread is None else self.init_spread
 
     def validate(self):
-        if not self.sigma > 0:
-            raise ValueError(f"sigma must be > 0, got {self.sigma}")
-        if self.kappa < 0:
-            raise ValueError(f"kappa must be >= 0, got {self.kappa}")
-        if self.eps < 0:
-            raise ValueError(f"eps must be >= 0, got {self.eps}")
-        if self.particles < 2:
-            raise ValueError(f"particles (per region) must be >= 2, got {self.particles}")
-        if self.population is not None and self.population % self.particles:
-            raise ValueError(
-                f"population ({self.population}) must be a multiple of particles per region ({self.particles})"
-            )
-        for k, valid in (("cov_from", COV_FROM), ("loss_scaling", LOSS_SCALING), ("zero_grad", ZERO_GRAD),
-                         ("grad_norm", GRAD_NORM), ("step", STEP), ("dead", DEAD)):
-            if getattr(self, k) not in valid:
-                raise ValueError(f"{k} must be one of {valid}, got {getattr(self, k)!r}")
-        if not 0 <= self.shrinkage <= 1:
-            raise ValueError(f"shrinkage must lie in [0, 1] (the isotropic share of the step), got {self.shrinkage}")
-        if not self.grad_step >= 0:
-            raise ValueError(f"grad_step must be >= 0 (0: off), got {self.grad_step}")
-        if not self.uses_grad and self.grad_step:
-            raise ValueError(f"{self.name} uses no gradients: grad_step must be 0, got {self.grad_step}")
-        if self.trust is not None and not self.trust > 0:
-            raise ValueError(f"trust must be > 0 (box units) or None (off), got {self.trust}")
-        if not (self.chaos_trust >= 0 and self.momentum >= 0 and 0 <= self.selection_cov <= 1):
-            raise ValueError("chaos_trust and momentum must be >= 0 and selection_cov in [0, 1] (0: off); got "
-                             f"{self.chaos_trust}, {self.momentum}, {self.selection_cov}")
-        if not self.uses_grad and (self.chaos_trust or self.momentum):
-            raise ValueError(f"{self.name} uses no gradients: chaos_trust and momentum must be 0")
+        check_options(self)
 
     def population_for(self, dim: int) -> int:
         """Where a task fixes none: 5 regions of ``particles`` (the paper's Locomotion_84, 250 = 5 x 50)."""

@@ -138,27 +138,28 @@ class RayExecutor:
             ray.init(address=self.address, include_dashboard=False, **self.init_kwargs)
         return ray
 
+    def _limit(self, have: dict, cells: list[Cell]) -> int:
+        """Cells in flight at most; sets :attr:`slots` (cells at once, for the ETA: as many as
+        the cluster holds of the first cell's resources)."""
+        limit = self.max_in_flight or max(1, 2 * int(have.get("CPU", 1)))
+        if cells:
+            res = self.resources(cells[0])
+            asks = {"CPU": res["num_cpus"], "GPU": res["num_gpus"]}
+            fits = [have.get(k, 0) / n for k, n in asks.items() if n > 0]
+            self.slots = max(1, min(limit, int(min(fits)) if fits else limit))
+        return limit
+
     def run(self, root: Path, cells: list[Cell], on_start=None):
         root = Path(root)
         waits = Waits(root, cells)  # a cell is submitted once the cells it reads from have finished
         ray = self._connect()
         remote = ray.remote(_worker_entry)
         shared = str(root.resolve()) if self.storage == "shared" else None
-        have = ray.cluster_resources()
-        limit = self.max_in_flight or max(1, 2 * int(have.get("CPU", 1)))
-        if cells:  # cells at once, for the ETA: as many as the cluster holds of the first cell's resources
-            res = self.resources(cells[0])
-            asks = {"CPU": res["num_cpus"], "GPU": res["num_gpus"]}
-            fits = [have.get(k, 0) / n for k, n in asks.items() if n > 0]
-            self.slots = max(1, min(limit, int(min(fits)) if fits else limit))
+        limit = self._limit(ray.cluster_resources(), cells)
         attempts = {c.id: 0 for c in cells}
         queue, delayed, pending = list(cells), [], {}
         while queue or delayed or pending:
-            now = time.monotonic()
-            for t, c in sorted(delayed, key=lambda x: x[0]):
-                if t <= now:  # a resubmission whose backoff has passed goes first
-                    delayed.remove((t, c))
-                    queue.insert(0, c)
+            _requeue_due(delayed, queue)
             while len(pending) < limit and (c := waits.take(queue)) is not None:
                 lost = waits.lost(c)
                 if lost is not None:
@@ -167,12 +168,10 @@ class RayExecutor:
                     continue
                 if attempts[c.id] == 0 and on_start is not None:
                     on_start(c)
-                d = cell_dir(root, c)
                 seed = None
                 if not shared:
-                    try:  # what the cell reads travels with it; its sources have finished
-                        seed = {} if c.kind == "pack" or not d.exists() else _files(root, d)
-                        seed.update({rel: (root / rel).read_bytes() for rel in inputs(c)})
+                    try:
+                        seed = _seed_files(root, c)
                     except OSError as e:  # a finished source without the file: this cell fails, the rest go on
                         waits.failed(c)
                         yield c, None, failure_record(c, e, attempts[c.id] + 1)
@@ -197,21 +196,51 @@ class RayExecutor:
                     if attempts[c.id] <= self.retries:
                         delayed.append((time.monotonic() + self.backoff * 2 ** (attempts[c.id] - 1), c))
                         continue
-                    cause = getattr(e, "cause", None) or e
-                    tb = re.sub(r"\x1b\[[0-9;]*m", "", str(e))  # Ray's remote traceback, without colours
                     waits.failed(c)
-                    yield c, None, failure_record(c, cause, attempts[c.id], traceback_text=tb)
+                    yield c, None, _remote_failure(c, e, attempts[c.id])
                     continue
                 if files is not None:
-                    own = cell_file(c.id, "cell.json")
-                    marks = [r for r in files if Path(r).name == "cell.json" and r != own] + [own]
-                    for rel, data in files.items():
-                        if Path(rel).name != "cell.json":
-                            cio.atomic_write(root / rel, data)
-                    for rel in marks:  # last (a pack's own after its members'): the cells are finished
-                        cio.atomic_write(root / rel, files[rel])
+                    _write_back(root, c, files)
                 waits.finished(c)
                 yield c, rec, None
+
+
+def _requeue_due(delayed: list, queue: list):
+    """Resubmissions whose backoff has passed go to the front of the queue, earliest first."""
+    now = time.monotonic()
+    for t, c in sorted(delayed, key=lambda x: x[0]):
+        if t <= now:
+            delayed.remove((t, c))
+            queue.insert(0, c)
+
+
+def _remote_failure(c: Cell, e: Exception, attempts: int) -> dict:
+    """The failure record of a cell that raised on its worker: the cause and Ray's remote
+    traceback, without its colours."""
+    tb = re.sub(r"\x1b\[[0-9;]*m", "", str(e))
+    return failure_record(c, getattr(e, "cause", None) or e, attempts, traceback_text=tb)
+
+
+def _seed_files(root: Path, c: Cell) -> dict[str, bytes]:
+    """What a streamed cell takes with it: its own directory's files (a partial run's
+    checkpoint; none for a pack) and the files it reads from other cells, whose sources
+    have finished."""
+    d = cell_dir(root, c)
+    seed = {} if c.kind == "pack" or not d.exists() else _files(root, d)
+    seed.update({rel: (root / rel).read_bytes() for rel in inputs(c)})
+    return seed
+
+
+def _write_back(root: Path, c: Cell, files: dict[str, bytes]):
+    """A streamed cell's files into the study directory, the ``cell.json`` marks last (a
+    pack's own after its members'): a cell is finished once its mark is there."""
+    own = cell_file(c.id, "cell.json")
+    marks = [r for r in files if Path(r).name == "cell.json" and r != own] + [own]
+    for rel, data in files.items():
+        if Path(rel).name != "cell.json":
+            cio.atomic_write(root / rel, data)
+    for rel in marks:
+        cio.atomic_write(root / rel, files[rel])
 
 
 def _worker_entry(cell, seed_files, shared_root):
