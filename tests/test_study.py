@@ -310,6 +310,7 @@ def test_the_report_lists_its_deviations_and_compares_with_the_committed_laptop_
     from codescape.study.documents.doc import Doc, markdown
     from codescape.study.summary import benchmark as sb
     from codescape.study.summary import provenance as sp
+    from codescape.study.studyplan import StudyPlan
     from codescape.study.summary.context import Context, committed
 
     sc = scale("paper-locomotion")
@@ -317,8 +318,10 @@ def test_the_report_lists_its_deviations_and_compares_with_the_committed_laptop_
     assert "efficiency_factor: 10 (paper scale: 1000)" in deviations
     assert not any(d.startswith("budget") for d in deviations)  # B is the paper scale's
     laptop = json.loads(Path("docs/results/laptop/summary.json").read_text())["benchmark"]["locomotion_84"]
-    ctx = Context(None, committed(sc.name), sc, ("benchmark",), ("locomotion_84",),
-                  sel={("locomotion_84", "gc-pfo"): {"mean": -0.7, "seeds": [0, 1, 2, 3, 4], "hparams": {"sigma": 0.2}}},
+    study = StudyPlan(sc, ("benchmark",), ("locomotion_84",), {})
+    study.selection = pl.Selection([])  # a selection made by hand
+    study.selection.best = {("locomotion_84", "gc-pfo"): {"mean": -0.7, "seeds": [0, 1, 2, 3, 4], "hparams": {"sigma": 0.2}}}
+    ctx = Context(None, committed(sc.name), study, sc, ("benchmark",), ("locomotion_84",),
                   init={"locomotion_84": {"L_init": laptop["L_init"]}})
     summary = sb.compare(ctx, {"locomotion_84": {"margin": {"next": "adam", "margin": 0.05}}})
     doc = Doc(tmp_path)

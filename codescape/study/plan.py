@@ -22,7 +22,7 @@ from .scales import PARTS, READINGS, TASKS, Scale, in_order
 from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, benchmark, benchmark_cells, best_designs,
                      compared, extensions, grid, population_of, run_cell, selection, tuned_of)
 
-__all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "planned", "benchmark_tasks", "benchmark_cells",
+__all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_tasks", "benchmark_cells",
            "benchmark", "extensions", "grid", "selection", "best_designs", "timestep_cells", "exploration_cells",
            "BASELINES", "VARIANTS", "ALGORITHMS", "ABLATIONS", "algorithms", "compared", "tuned_of", "stability_cells",
            "reported_cells", "selected_cells", "holding_designs", "HOLDS", "Part", "PLAN", "design_cells"]
@@ -265,8 +265,8 @@ def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mappin
     for t in tasks:
         checked = {c.extra["design"]: finished[c.id]["result"]["losses"] for c in timestep_cells(scale, [t], sel)
                    if "design" in c.extra and c.id in finished}
-        spread = {c.extra["design"]: finished[c.id]["result"] for c in stability_cells(scale, parts, [t], sel)
-                  if c.id in finished} if "stability" in parts else None
+        measured = [c for c in stage2(scale, parts, [t], sel) if c.kind == "stability"]  # where the parts measure spreads
+        spread = {c.extra["design"]: finished[c.id]["result"] for c in measured if c.id in finished} if measured else None
         found = []
         for c in selected_cells(scale, [t], sel):
             path = c.best
@@ -372,23 +372,6 @@ def stage3(scale: Scale, parts, tasks, best_designs: dict, holding: dict | None 
 def benchmark_tasks(sc: Scale, parts, tasks) -> list[str]:
     """The tasks whose benchmark grid stage 1 runs (so whose grid may be extended)."""
     return list(dict.fromkeys(t for p in _parts(parts) for t in p.grids(sc, tasks)))
-
-
-def planned(sc: Scale, parts, tasks, finished: Mapping) -> dict[str, list]:
-    """part -> every cell of the study's plan for it as it stands: stage 1, the benchmark grids'
-    extensions so far, and stages 2 and 3 for the current selection (which moves while the
-    benchmark runs). The whole plan is the union over the parts."""
-    bench = {t: benchmark(sc, t, finished) for t in tasks}
-    sel = selection(sc, tasks, finished)
-    best = best_designs(sc, tasks, finished)
-    holding = holding_designs(sc, parts, tasks, sel, finished)
-    out = {}
-    for p in _parts(parts):
-        grids = p.grids(sc, tasks)
-        cells = p.stage1(sc, tasks) + [c for t in grids for c in benchmark_cells(sc, t)] + [c for t in grids for c in bench[t]]
-        cells += p.stage2(sc, parts, tasks, sel) + p.stage3(sc, tasks, best, holding)
-        out[p.name] = list({c.id: c for c in cells}.values())
-    return out
 
 
 def _unique(cells):

@@ -24,6 +24,7 @@ from . import plan as pl
 from . import store
 from .cells import Cell, OnDisk, execute, failure_record, finishes, is_done, load, requires
 from .schedule import InputFailed, Waits
+from .studyplan import StudyPlan
 from . import tuning
 from .scales import Scale, from_record, scale as get_scale
 
@@ -242,22 +243,17 @@ def _stopped(root: Path, at: str, e: BaseException, n_done: int, n_failed: int) 
 
 def _stages(root: Path, sc: Scale, parts, tasks, stage, done: OnDisk, failed: dict, results) -> dict:
     """The three stages, with the grid extension's waves between the first and the second."""
-    r1 = stage("1/3", pl.stage1(sc, parts, tasks))
-    bench_tasks = pl.benchmark_tasks(sc, parts, tasks)
-    while True:  # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
-        wave = [c for t in bench_tasks for c in pl.benchmark(sc, t, done) if c.id not in done and c.id not in failed]
-        if not wave:
-            break
+    r1 = stage("1/3", StudyPlan(sc, parts, tasks, done).stage1())
+    # a baseline selected on an edge of its grid: the next value beyond it, wave by wave
+    while wave := (plan := StudyPlan(sc, parts, tasks, done)).wave(failed):
         r1.update(stage("1/3 (grid extension)", wave))
-    r1.update({c.id: done[c.id] for t in bench_tasks for c in pl.benchmark(sc, t, done) if c.id in done})
-    sel = pl.selection(sc, tasks, done)
-    if results is not None and sc.exploration_task in bench_tasks \
-            and not {c.id for c in pl.benchmark(sc, sc.exploration_task, done)} & set(failed):
+    r1.update(plan.benchmark_done())
+    if results is not None and sc.exploration_task in plan.bench_tasks \
+            and not {c.id for c in plan.bench[sc.exploration_task]} & set(failed):
         # the grid is final: the store keeps the kept designs of the selected settings only
-        store.prune_explored(Path(results), [c.id for c in pl.exploration_cells(sc, done, sel.best)])
-    r2 = stage("2/3", pl.stage2(sc, parts, tasks, sel))
-    r3 = stage("3/3", pl.stage3(sc, parts, tasks, pl.best_designs(sc, tasks, done),
-                                pl.holding_designs(sc, parts, tasks, sel, done)))
+        store.prune_explored(Path(results), [c.id for c in plan.exploration()])
+    r2 = stage("2/3", plan.stage2())
+    r3 = stage("3/3", StudyPlan(sc, parts, tasks, done).stage3())  # the best designs' checks have finished
     cio.save_json(root / "failed.json", failed)
     return {"dir": root, "cells": {**r1, **r2, **r3}, "failed": failed}
 

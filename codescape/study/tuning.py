@@ -180,19 +180,22 @@ class Selection:
         return self.best.get((task, algo))
 
 
-def selection(scale: Scale, tasks, finished: Mapping) -> Selection:
+def selection(scale: Scale, tasks, finished: Mapping, bench: dict | None = None) -> Selection:
     """Each algorithm's selected setting per task over every finished cell of its benchmark,
-    the grid's extensions included (however many runs they took)."""
-    return Selection(benchmark_rows([finished[c.id] for t in tasks for c in benchmark(scale, t, finished)
-                                     if c.id in finished]))
+    the grid's extensions included (however many runs they took); ``bench`` (task -> its
+    benchmark's cells, :func:`benchmark`) where the caller has them already."""
+    bench = bench if bench is not None else {t: benchmark(scale, t, finished) for t in tasks}
+    return Selection(benchmark_rows([finished[c.id] for t in tasks for c in bench[t] if c.id in finished]))
 
 
-def best_designs(scale: Scale, tasks, finished: Mapping) -> dict:
-    """task -> ``best.npz`` of the lowest confirmed loss among its finished benchmark cells."""
+def best_designs(scale: Scale, tasks, finished: Mapping, bench: dict | None = None) -> dict:
+    """task -> ``best.npz`` of the lowest confirmed loss among its finished benchmark cells
+    (``bench`` as in :func:`selection`)."""
+    bench = bench if bench is not None else {t: benchmark(scale, t, finished) for t in tasks}
     out = {}
     for t in tasks:
         best = None
-        for c in benchmark(scale, t, finished):
+        for c in bench[t]:
             if c.id not in finished:
                 continue
             L = finished[c.id]["result"]["best_loss"]

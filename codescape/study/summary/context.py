@@ -6,11 +6,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import plan as pl
-from .. import tuning
 from ... import io as cio
 from ..jobs import make_task
 from ..results import CellResult, Results
 from ..scales import Scale
+from ..studyplan import StudyPlan
+from ..tuning import Selection
 
 __all__ = ["Context", "References", "context", "committed", "COMPARE"]
 
@@ -37,22 +38,46 @@ class References:
 
 @dataclass
 class Context:
-    """The results with the plan walked once: each task's benchmark cells (extensions included),
-    the selection over them, ``L_init`` per task and the plan per part."""
+    """The results and the study's plan over them (:class:`~..studyplan.StudyPlan`, walked
+    once), with what every section reads of the plan: each task's benchmark cells (extensions
+    included), the selection over them, ``L_init`` per task and the cells per part."""
 
     results: Results
     references: References
+    study: StudyPlan
     sc: Scale
     parts: tuple
     tasks: tuple
-    bench: dict = field(default_factory=dict)       # task -> benchmark cells (grid and extensions)
-    rows_all: list = field(default_factory=list)     # benchmark rows (tuning.benchmark_rows)
-    sel: dict = field(default_factory=dict)          # (task, algo) -> selected configuration
-    selection: pl.Selection | None = None
     init: dict = field(default_factory=dict)         # task -> the init cell's result
-    plan: dict = field(default_factory=dict)         # part -> planned cells
-    best: dict = field(default_factory=dict)         # task -> best.npz of its best design
-    holding: dict = field(default_factory=dict)      # task -> best.npz of its best design whose loss holds
+
+    @property
+    def bench(self) -> dict:
+        """task -> benchmark cells (grid and extensions)."""
+        return self.study.bench
+
+    @property
+    def selection(self) -> Selection:
+        return self.study.selection
+
+    @property
+    def sel(self) -> dict:
+        """(task, algo) -> selected configuration."""
+        return self.study.selection.best
+
+    @property
+    def plan(self) -> dict:
+        """part -> planned cells."""
+        return self.study.planned
+
+    @property
+    def best(self) -> dict:
+        """task -> best.npz of its best design."""
+        return self.study.best
+
+    @property
+    def holding(self) -> dict:
+        """task -> best.npz of its best design whose loss holds."""
+        return self.study.holding
 
     def of(self, cells) -> list[CellResult]:
         return self.results.of(cells)
@@ -72,15 +97,8 @@ class Context:
 
 def context(results: Results, references: References) -> Context:
     sc, tasks = results.scale, results.tasks
-    ctx = Context(results, references, sc, results.parts, tasks)
-    ctx.bench = {t: pl.benchmark(sc, t, results) for t in tasks}
-    ctx.rows_all = tuning.benchmark_rows([results[c.id] for t in tasks for c in ctx.bench[t] if c.id in results])
-    ctx.selection = pl.Selection(ctx.rows_all)
-    ctx.sel = ctx.selection.best
+    ctx = Context(results, references, StudyPlan(sc, results.parts, tasks, results), sc, results.parts, tasks)
     ctx.init = {c.task: results.row(c.id).result for c in pl.init_cells(sc, tasks) if c.id in results}
-    ctx.plan = pl.planned(sc, ctx.parts, tasks, results)
-    ctx.best = pl.best_designs(sc, tasks, results)
-    ctx.holding = pl.holding_designs(sc, ctx.parts, tasks, ctx.selection, results)
     return ctx
 
 

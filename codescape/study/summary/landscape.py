@@ -81,7 +81,7 @@ def readings(ctx: Context) -> dict:
             vals = {a: by.get((a, c, s, g)) for a in ("gc-pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")}
             out.setdefault(t, {})[pl.reading_label((c, s, g))] = {**vals, "pfo": by.get(("pfo", "resampled", s, "raw"))}
         groups: dict = {}
-        for c in pl.bounds_cells(ctx.sc, t, ctx.selection):
+        for c in ctx.study.bounds(t):
             if c.id in ctx.results:
                 groups.setdefault((c.algo, c.hparams.get("bounds", "clip")), []).append(ctx.results.row(c.id).best_loss)
         bounds[t] = [{"algo": a, "bounds": b, "hparams": ctx.selection.get(t, a)["hparams"], "mean": float(np.mean(L)),

@@ -26,7 +26,7 @@ def efficiency(ctx: Context, bench: dict) -> dict:
         targets[t] = float(gc["mean"])
         gc_cells[t] = [r.id for r in ctx.config_rows(t, "gc-pfo", ctx.sel[(t, "gc-pfo")])]
         for algo in pl.compared(sc):
-            rows = ctx.of([c for c in pl.efficiency_cells(sc, [t], ctx.selection) if c.algo == algo])
+            rows = ctx.of([c for c in ctx.study.efficiency(t) if c.algo == algo])
             if not rows:
                 continue
             f = sm.efficiency_factor([r.curve for r in rows], targets[t], sc.budget[t])
@@ -39,7 +39,7 @@ def efficiency(ctx: Context, bench: dict) -> dict:
 
 def exploration(ctx: Context) -> dict:
     """The runs whose kept designs the t-SNE shows."""
-    cells = [c for c in pl.exploration_cells(ctx.sc, ctx.results, ctx.sel) if c.id in ctx.results
+    cells = [c for c in ctx.study.exploration() if c.id in ctx.results
              and (ctx.results.row(c.id).dir / "explored.npz").exists()]
     return {"exploration": {"task": ctx.sc.exploration_task, "keep": ctx.sc.exploration_keep,
                             "cells": [c.id for c in cells]}}
@@ -103,11 +103,11 @@ def designs(ctx: Context) -> dict:
     time step, and under moves the size of rounding), as rendered, with its losses at the
     refined time steps and its spread."""
     checked = {ctx.results.row(c.id).result["source"]: ctx.results.row(c.id).result["losses"]
-               for c in pl.timestep_cells(ctx.sc, ctx.tasks, ctx.selection) if c.id in ctx.results}
+               for c in ctx.study.timestep() if c.id in ctx.results}
     spread = {ctx.results.row(c.id).result["source"]: ctx.results.row(c.id).result
-              for c in pl.stability_cells(ctx.sc, ctx.parts, ctx.tasks, ctx.selection) if c.id in ctx.results}
+              for c in ctx.study.stability() if c.id in ctx.results}
     out = []
-    for c in pl.stage3(ctx.sc, ctx.parts, ctx.tasks, ctx.best, ctx.holding):
+    for c in ctx.study.stage3():
         if c.id not in ctx.results:
             continue
         row = ctx.results.row(c.id)

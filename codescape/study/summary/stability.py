@@ -63,7 +63,7 @@ def _readings(ctx: Context, got: dict) -> dict:
         for c in pl.readings_cells(ctx.sc, t):
             key = "/".join(str(c.hparams.get(k, v)) for k, v in pl.LITERAL.items())
             out.setdefault(t, {}).setdefault(key, {}).setdefault(c.algo, []).append(got.get(c.best))
-        for c in pl.bounds_cells(ctx.sc, t, ctx.selection):
+        for c in ctx.study.bounds(t):
             out[t].setdefault("bounds", {}).setdefault(f"{c.algo}/{c.hparams.get('bounds', 'clip')}", []).append(
                 got.get(c.best))
     return {t: {k: {a: _count(rs) for a, rs in by.items()} for k, by in groups.items()} for t, groups in out.items()}
@@ -78,7 +78,7 @@ def _recorded(ctx: Context, src: str) -> float | None:
 
 def stability(ctx: Context, s: dict) -> dict:
     """``stability``: every measured design, the marked ones per table, the stable margin."""
-    cells = pl.stability_cells(ctx.sc, ctx.parts, ctx.tasks, ctx.selection)
+    cells = ctx.study.stability()
     got = {c.extra["design"]: ctx.results.row(c.id).result for c in cells if c.id in ctx.results}
     if not got:
         return {}
@@ -96,6 +96,6 @@ def stability(ctx: Context, s: dict) -> dict:
     if "ablation" in s:
         out["ablation"] = {k: _count([got.get(cell_file(i, "best.npz")) for i in g["cells"]])
                            for k, g in s["ablation"]["rows"].items()}
-    if "readings" in ctx.parts:
+    if "readings" in s:
         out["readings"] = _readings(ctx, got)
     return {"stability": out}

@@ -26,7 +26,7 @@ def _checked(ctx: Context):
     got: dict = {}
     init: dict = {}
     differs: list = []  # designs whose loss at dt now differs from the one their cell recorded
-    for c in pl.timestep_cells(ctx.sc, ctx.tasks, ctx.selection):
+    for c in ctx.study.timestep():
         if c.id not in ctx.results:
             continue
         row = ctx.results.row(c.id)
