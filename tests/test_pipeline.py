@@ -16,6 +16,7 @@ from codescape.study import load_results, plan as pl, scale, store, summarise
 from codescape.study.cells import Cell, cell_dir
 from codescape.study.documents import render
 from codescape.study.documents.doc import markdown
+from codescape.study.studyplan import StudyPlan
 from codescape.study.summary import References, committed
 
 FIXTURE = Path(__file__).parent / "data" / "smoke-store"
@@ -152,6 +153,57 @@ def test_the_summary_of_hand_made_results_has_the_numbers_worked_out_by_hand(han
     assert s["progress"]["finished"] == s["progress"]["planned"]
     assert s["minutes"][T]["runs (benchmark, ablation, readings)"] == pytest.approx(27.0)  # 9 settings x 3 seeds x 1 min
     assert s["minutes"][T]["time-step check, efficiency and bounds"] == pytest.approx(12.0)
+
+
+#: the held-out runs' confirmed bests per seed (100, 101, 102): GC-PFO's mean is lowest, GA's median
+HELD = {"gc-pfo": [-0.9, -0.1, -0.2], "ga": [-0.3, -0.25, 0.0]}
+
+
+def test_the_held_out_part_reads_each_selection_on_seeds_it_never_saw(tmp_path):
+    """Each algorithm's selected setting on the held-out seeds: its losses in seed order, their mean
+    (GC-PFO's -0.4 is the lowest) and median (GA's -0.25 is the lowest: one seed of GC-PFO's carries
+    its mean), the selection's mean beside them, the designs whose spread is marked."""
+    root, parts = tmp_path / "held", ("benchmark", "held-out")
+    sc = dataclasses.replace(SC, held_out_seeds=(100, 101, 102))
+    cio.save_json(root / "study.json", {"scale": sc.record(), "versions": {}, "executor": "in-process", "pack": 0,
+                                        "only": {"parts": list(parts), "tasks": [T]}})
+    for c in pl.init_cells(sc, [T]):
+        _finish(root, c, {"L_init": L_INIT, "losses": [L_INIT], "nominal_loss": -0.1})
+    for c in pl.benchmark_cells(sc, T):
+        v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None
+        _finish(root, c, _run_result(LOSSES[(c.algo, v)]))
+    held = StudyPlan(sc, parts, [T], load_results(root)).held_out()
+    runs = {c.best: c for c in held if c.kind == "optimize"}
+    assert {c.seed for c in runs.values()} == {100, 101, 102} and not {c.seed for c in runs.values()} & set(sc.seeds)
+    for c in runs.values():
+        _finish(root, c, _run_result(HELD.get(c.algo, [-0.05] * 3)[c.seed - 100]))
+    for c in (c for c in held if c.kind == "stability"):  # GA's seed-101 design spreads: marked
+        src = runs[c.extra["design"]]
+        L = HELD.get(src.algo, [-0.05] * 3)[src.seed - 100]
+        high = L + (0.1 if (src.algo, src.seed) == ("ga", 101) else 0.0)
+        _finish(root, c, {"source": c.extra["design"], "loss": L, "median": L, "low": L, "high": high,
+                          "diverged": False, "losses": [], "eps": 1e-12, "k": 16, "seed": c.seed})
+    s = summarise(load_results(root), References())
+    ho = s["held_out"][T]
+    assert ho["gc-pfo"]["seeds"] == [100, 101, 102] and ho["gc-pfo"]["losses"] == [-0.9, -0.1, -0.2]
+    assert ho["gc-pfo"]["mean"] == pytest.approx(-0.4) and ho["gc-pfo"]["median"] == pytest.approx(-0.2)
+    assert ho["ga"]["mean"] == pytest.approx(-0.55 / 3) and ho["ga"]["median"] == pytest.approx(-0.25)
+    assert ho["ga"]["selected_mean"] == pytest.approx(-0.15) and ho["ga"]["hparams"] == {"sigma": 0.2}
+    assert (ho["ga"]["unstable"], ho["ga"]["measured"], ho["gc-pfo"]["unstable"]) == (1, 3, 0)
+    assert s["held_out_winners"][T] == {"mean": "gc-pfo", "median": "ga"} and s["held_out_seeds"] == [100, 101, 102]
+    assert set(ho) == set(s["benchmark"][T]["selection"])  # every algorithm of the study
+    assert s["progress"]["finished"] == s["progress"]["planned"]
+    md = markdown(render(json.loads(json.dumps(s))))
+    assert "## Held-out seeds (codescape, not the paper's)" in md and "(lowest mean)" in md
+
+
+def test_held_out_mean_and_median_count_a_failed_run_as_the_worst():
+    from codescape.study import definitions as sm
+
+    assert sm.held_out_stats([-0.3, -0.1, -0.2, -0.9, -0.25]) == pytest.approx({"mean": -0.35, "median": -0.25})
+    assert sm.held_out_stats([-0.3, float("nan"), -0.2]) == {"mean": math.inf, "median": -0.2}
+    with pytest.raises(ValueError, match="overlap the seeds"):
+        dataclasses.replace(SC, held_out_seeds=(2, 100))
 
 
 def test_the_documents_are_rendered_from_a_summary_alone(hand_made, tmp_path):

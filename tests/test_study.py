@@ -425,6 +425,13 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     assert st["measured"] == len(st["designs"]) > 0 and st["eps"] == 1e-12 and st["k"] == 16
     assert set(st["stable_margin"]) == {"locomotion_84", "manipulation_216"}
     assert {d["task"] for d in s["designs"]} == {"locomotion_84", "manipulation_216"}
+    # the held-out part: every algorithm at its selection on seed 100, which no selection saw, with its checks
+    ho = s["held_out"]
+    assert set(ho) == {"locomotion_84", "manipulation_216"} and s["held_out_seeds"] == [100]
+    assert all(set(ho[t]) == set(s["benchmark"][t]["selection"]) for t in ho)
+    assert all(r["seeds"] == [100] and r["measured"] == 1 for t in ho for r in ho[t].values())
+    assert all(set(r["timestep"]) >= {"2"} for r in ho["locomotion_84"].values())  # the refinable task's check
+    assert "## Held-out seeds (codescape, not the paper's)" in md
     assert all(d["best"] or d["holds"] for d in s["designs"])
     # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
     assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md

@@ -14,7 +14,10 @@ Definitions (the report states them too):
   its confirmed best-so-far reaches GC-PFO's mean final confirmed loss,
   divided by GC-PFO's budget ``B``; the confirmation points are log-spaced,
   so the factor is an upper bound at that resolution; ``None`` if never
-  within ``M x B``.
+  within ``M x B``;
+* the **held-out** reading of an algorithm: the mean and the median of its
+  confirmed bests on the seeds no selection saw (a run without a finite loss
+  counts as the worst).
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import numpy as np
 
 __all__ = [
     "select_best", "improvement", "margin", "gap", "evaluations_to_reach", "efficiency_factor", "curve_band",
-    "patterns", "spearman", "hp_key", "block_bootstrap", "verdict",
+    "patterns", "spearman", "hp_key", "block_bootstrap", "verdict", "held_out_stats",
 ]
 
 
@@ -247,3 +250,14 @@ def patterns(rows: list[dict], reading: str = "raw", bins: int = 5, dim: int | N
             "3": verdict(ci_bal, 0.0),
         },
     }
+
+
+def held_out_stats(losses) -> dict:
+    """An algorithm's reading on the held-out seeds: the ``mean`` and the ``median`` of its runs'
+    confirmed best losses. A run without a finite loss counts as the worst: it makes the mean
+    ``inf`` and sits above every finite loss in the median."""
+    L = np.asarray(losses, float)
+    L = np.where(np.isfinite(L), L, math.inf)
+    if L.size == 0:
+        return {"mean": math.nan, "median": math.nan}
+    return {"mean": float(L.mean()) if np.all(np.isfinite(L)) else math.inf, "median": float(np.median(L))}

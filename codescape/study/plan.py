@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from .. import optim
 from .cells import Cell
+from .held_out import held_out_cells
 from .scales import PARTS, READINGS, TASKS, Scale, in_order
 from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, benchmark, benchmark_cells, best_designs,
                      compared, extensions, grid, population_of, run_cell, selection, tuned_of)
@@ -345,6 +346,7 @@ PLAN = {p.name: p for p in (
          stage2=lambda sc, parts, tasks, sel: [c for t in _readings_tasks(sc, tasks) for c in bounds_cells(sc, t, sel)]),
     Part("designs", grids=_all, stage1=init_cells, stage3=design_cells),
     Part("stability", stage2=lambda sc, parts, tasks, sel: stability_cells(sc, parts, tasks, sel)),
+    Part("held-out", grids=_all, stage1=init_cells, stage2=lambda sc, parts, tasks, sel: held_out_cells(sc, tasks, sel)),
 )}
 assert tuple(PLAN) == PARTS, "every part of scales.PARTS is planned, in its order"
 

@@ -18,7 +18,8 @@ __all__ = ["Scale", "SCALES", "PARTS", "TASKS", "scale", "from_record"]
 TASKS = ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_320")
 
 #: the study's parts, in the order they run (``--only`` takes these names and task names)
-PARTS = ("benchmark", "efficiency", "exploration", "ablation", "landscape", "readings", "designs", "stability")
+PARTS = ("benchmark", "efficiency", "exploration", "ablation", "landscape", "readings", "designs", "stability",
+         "held-out")
 
 
 def in_order(parts) -> list[str]:
@@ -82,6 +83,9 @@ class Scale:
         readings, the bounds) and ``stability_k`` copies moved by ``stability_eps`` (box units)
         along seeded random directions, each evaluated alone in float64
         (:func:`codescape.tasks.stability`): the loss with its spread.
+      held_out_seeds: the ``held-out`` part (codescape, not the paper's): every algorithm of the
+        study at its selected setting on these seeds, which no selection sees (they must not
+        overlap ``seeds``), with the stability spread and the time-step check of each best design.
       algorithms: algorithms added to the study beside the paper's and codescape's
         (``codescape reproduce --algorithm NAME``; names or ``module.path:ClassName``),
         each run through every part that takes a benchmark algorithm at its selected setting.
@@ -116,6 +120,13 @@ class Scale:
     algorithms: tuple = ()
     stability_k: int = 16
     stability_eps: float = 1e-12
+    held_out_seeds: tuple = (100, 101, 102, 103, 104)
+
+    def __post_init__(self):
+        both = sorted(set(self.seeds) & set(self.held_out_seeds))
+        if both:
+            raise ValueError(f"scale {self.name}: held_out_seeds {tuple(self.held_out_seeds)} overlap the seeds the "
+                             f"selection sees {tuple(self.seeds)} (both hold {both})")
 
     def record(self) -> dict:
         return dataclasses.asdict(self)
@@ -186,6 +197,7 @@ SMOKE = Scale(
     render_frames=8,
     slice_grid=4,  # 16 points: the same batch shape as the populations
     timestep_factors=(2,),
+    held_out_seeds=(100,),
 )
 
 #: the paper's protocol at the paper's sizes on the two locomotion tasks (the study that runs on

@@ -17,6 +17,7 @@ from functools import cached_property
 from . import plan as pl
 from . import tuning
 from .cells import Cell
+from .held_out import held_out_cells
 from .scales import Scale, in_order
 
 __all__ = ["StudyPlan"]
@@ -103,3 +104,7 @@ class StudyPlan:
 
     def stability(self) -> list[Cell]:
         return pl.stability_cells(self.scale, self.parts, self.tasks, self.selection)
+
+    def held_out(self) -> list[Cell]:
+        """The held-out part's runs and their checks (:func:`~.held_out.held_out_cells`)."""
+        return held_out_cells(self.scale, self.tasks, self.selection)

@@ -141,7 +141,7 @@ def _variants(doc: Doc, s: dict):
 
 
 def _held_out(doc: Doc, s: dict):
-    rows = s.get("held_out")
+    rows = s.get("variant_held_out")
     if not rows:
         return
     doc.h(3, "codescape's variants on held-out seeds")
@@ -162,7 +162,7 @@ def _held_out(doc: Doc, s: dict):
               [[r["task"], f"{r['budget']:,}", label(r["preset"]), f"{r['loss']:.4g}",
                 f"{label(r['best'])} {r['best_loss']:.4g}", pct(r["margin"]), pct(r["over_literal"]),
                 ", ".join(map(str, r["seeds"])), ", ".join(r["missing"]) or "—", every(r)] for r in rows])
-    for v in s.get("held_out_verdict", []):
+    for v in s.get("variant_held_out_verdict", []):
         lap, ev = v["laptop"], v["every"]
         met = "met" if ev["met"] else f"not met: the mean is {100 * (v['aim'] - ev['mean']):.1f} points short of it" \
             if ev["mean"] < v["aim"] else "not met: a margin is negative"

@@ -17,6 +17,7 @@ from ...runs import normalise
 from ..results import Results
 from ..scales import PARTS, sections
 from . import benchmark as bm
+from . import held_out as ho
 from . import landscape as ls
 from . import parts as pt
 from . import provenance as pv
@@ -49,6 +50,7 @@ SECTIONS = {
     "readings": (_readings,),
     "designs": (_benchmark, lambda ctx, out: pt.designs(ctx)),
     "stability": (lambda ctx, out: sb.stability(ctx, out),),
+    "held-out": (lambda ctx, out: ho.held_out(ctx),),
 }
 assert tuple(SECTIONS) == PARTS, "every part of scales.PARTS has its summary sections, in its order"
 

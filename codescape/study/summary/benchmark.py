@@ -166,7 +166,7 @@ def held_out(ctx: Context) -> dict:
     if ref.held_out is not None and ref.laptop_summary is not None:
         L0 = {t: b["L_init"] for t, b in ref.laptop_summary["benchmark"].items()}
         rows = [r for preset in variant.PRESETS for r in variant.held_out(ref.held_out, L0, preset)]
-        out = {"held_out": rows, "held_out_verdict": variant.verdict(rows)} if rows else {}
+        out = {"variant_held_out": rows, "variant_held_out_verdict": variant.verdict(rows)} if rows else {}
     if ref.horizon and (h := variant.horizon(ref.horizon)) is not None:
         out["horizon"] = h
     return out

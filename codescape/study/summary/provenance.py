@@ -46,7 +46,7 @@ def deviations(sc: Scale, tasks) -> dict:
 
 #: the compute table's groups of cells
 MINUTE_GROUPS = ("runs (benchmark, ablation, readings)", "landscape", "time-step check, efficiency and bounds",
-                 "L_init and renderings", "stability")
+                 "L_init and renderings", "stability", "held-out runs and their checks")
 
 
 def minutes(ctx: Context) -> dict:
@@ -56,11 +56,13 @@ def minutes(ctx: Context) -> dict:
     runs = [c for c in s1 if c.kind == "optimize"]
     ids = {r.id for r in runs}
     runs += [c for t in tasks for c in ctx.bench[t] if c.id not in ids]
-    s2 = pl.stage2(sc, parts, tasks, ctx.selection)
+    held = ctx.study.held_out()  # counted where they ran (a study without the part has none)
+    held_ids = {c.id for c in held}
+    s2 = [c for c in pl.stage2(sc, parts, tasks, ctx.selection) if c.id not in held_ids]
     groups = dict(zip(MINUTE_GROUPS, (
         runs, [c for c in s1 if c.kind == "landscape"], [c for c in s2 if c.kind != "stability"],
         [c for c in s1 if c.kind == "init"] + pl.stage3(sc, parts, tasks, ctx.best, ctx.holding),
-        [c for c in s2 if c.kind == "stability"])))
+        [c for c in s2 if c.kind == "stability"], held)))
     out = {t: {g: sum(r.seconds for r in ctx.of(cs) if r.task == t) / 60 for g, cs in groups.items()} for t in tasks}
     return {"minutes": out}
 
