@@ -15,7 +15,8 @@ from codescape import io as cio
 from codescape.study import load_results, plan as pl, scale, store, summarise
 from codescape.study.cells import Cell, cell_dir
 from codescape.study.documents import render
-from codescape.study.documents.doc import markdown
+from codescape.study.documents import benchmark as db
+from codescape.study.documents.doc import Doc, markdown
 from codescape.study.studyplan import StudyPlan
 from codescape.study.summary import References, committed
 
@@ -124,6 +125,10 @@ def test_the_summary_of_hand_made_results_has_the_numbers_worked_out_by_hand(han
     # the margin over the next best baseline (GA, improvement -0.25): (0.5 - -0.25) / |-0.25| = +300%
     assert b["margin"]["next"] == "ga" and b["margin"]["margin"] == pytest.approx(3.0)
     assert b["margin"]["minus_paper_points"] == pytest.approx(300.0 - 29.0)
+    # every seed alike: resampling or dropping a seed cannot move the margin
+    r = b["margin"]["robust"]["mean"]
+    assert r["margin"] == pytest.approx(3.0) and r["next"] == "ga" and r["ci"] == pytest.approx([3.0, 3.0])
+    assert r["loo"] == pytest.approx([3.0, 3.0]) and not r["one_seed_decides"]
     assert {t: s["benchmark"][t]["margin"]["margin"] for t in OTHER} == pytest.approx({"locomotion_155": 2.0,
                                                                                         "manipulation_216": 5.0})
     assert s["margin_mean"] == pytest.approx(10 / 3)  # the mean of 3, 2 and 5 (their median is 3)
@@ -195,6 +200,29 @@ def test_the_held_out_part_reads_each_selection_on_seeds_it_never_saw(tmp_path):
     assert s["progress"]["finished"] == s["progress"]["planned"]
     md = markdown(render(json.loads(json.dumps(s))))
     assert "## Held-out seeds (codescape, not the paper's)" in md and "(lowest mean)" in md
+
+
+def test_one_seed_left_out_can_flip_a_margin_and_the_report_says_so():
+    """L_init = -1, so an improvement is -1 - L. GC-PFO: -3 on every seed (improvement 2); the
+    baseline A: -2, -2, -4.5 (mean -2.83, improvement 1.83): a margin of (2 - 1.83) / 1.83 = +9.1%;
+    without seed 2, A's improvement is 1 (+100%), without seed 0 it is 2.25 (-11.1%): one seed
+    decides the sign. On the medians (A: -2, improvement 1) the margin is +100%, and without seed 0
+    (median -3.25) -11.1% again. B (-1.5 on every seed, improvement 0.5) is never the next best."""
+    from codescape.study import definitions as sm
+
+    gc, base = {0: -3.0, 1: -3.0, 2: -3.0}, {"a": {0: -2.0, 1: -2.0, 2: -4.5}, "b": {0: -1.5, 1: -1.5, 2: -1.5}}
+    r = sm.robust_margin(-1.0, gc, base, "mean")
+    assert r["next"] == "a" and r["margin"] == pytest.approx(1 / 6 / (11 / 6))
+    assert r["loo"] == pytest.approx([-1 / 9, 1.0]) and r["one_seed_decides"]
+    assert r["ci"][0] < 0 < r["ci"][1]  # the interval over resampled seeds straddles zero
+    m = sm.robust_margin(-1.0, gc, base, "median")
+    assert m["margin"] == pytest.approx(1.0) and m["loo"] == pytest.approx([-1 / 9, 1.0]) and m["one_seed_decides"]
+    steady = sm.robust_margin(-1.0, gc, {"b": base["b"]}, "mean")
+    assert steady["ci"] == pytest.approx([3.0, 3.0]) and not steady["one_seed_decides"]  # over B alone: (2 - 0.5) / 0.5
+    s = {"benchmark": {T: {"margin": {"robust": {"mean": r, "median": m}}}}}
+    doc = Doc(Path("."))
+    db._seeds(doc, s)
+    assert f"One seed decides the sign of the margin on {T} (the mean and the median)" in markdown(doc)
 
 
 def test_held_out_mean_and_median_count_a_failed_run_as_the_worst():

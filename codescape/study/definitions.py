@@ -15,6 +15,12 @@ Definitions (the report states them too):
   divided by GC-PFO's budget ``B``; the confirmation points are log-spaced,
   so the factor is an upper bound at that resolution; ``None`` if never
   within ``M x B``;
+* a headline margin's **robustness**: the margin (on the seeds' mean, or
+  their median) with a 95% percentile interval from resampling each
+  algorithm's seeds with replacement (2,000 resamples, the next best baseline
+  chosen again in each) and its leave-one-seed-out range (each seed dropped
+  from every algorithm in turn); one seed decides the margin's sign when a
+  leave-one-out margin has the other sign (or is zero);
 * the **held-out** reading of an algorithm: the mean and the median of its
   confirmed bests on the seeds no selection saw (a run without a finite loss
   counts as the worst).
@@ -29,7 +35,7 @@ import numpy as np
 
 __all__ = [
     "select_best", "improvement", "margin", "gap", "evaluations_to_reach", "efficiency_factor", "curve_band",
-    "patterns", "spearman", "hp_key", "block_bootstrap", "verdict", "held_out_stats",
+    "patterns", "spearman", "hp_key", "block_bootstrap", "verdict", "held_out_stats", "robust_margin",
 ]
 
 
@@ -261,3 +267,40 @@ def held_out_stats(losses) -> dict:
     if L.size == 0:
         return {"mean": math.nan, "median": math.nan}
     return {"mean": float(L.mean()) if np.all(np.isfinite(L)) else math.inf, "median": float(np.median(L))}
+
+
+def robust_margin(L_init: float, gc: dict, baselines: dict, stat: str = "mean", n_boot: int = 2000,
+                  seed: int = 0) -> dict:
+    """GC-PFO's margin over the next best baseline with what a seed can do to it.
+
+    Args:
+      gc: GC-PFO's confirmed best loss per seed, ``{seed: loss}``; ``baselines``: the same per
+        baseline, ``{algo: {seed: loss}}``.
+      stat: ``"mean"`` (the paper's reading) or ``"median"`` over the seeds.
+    Returns:
+      ``{"margin", "next", "ci", "loo", "one_seed_decides"}``: the margin on ``stat`` over the
+      baseline with the best improvement (``next``), the 95% percentile interval of the margin when
+      each algorithm's seeds are resampled with replacement (the next best chosen again in every
+      resample), the range of the margins with one seed left out of every algorithm, and whether
+      one of those has the other sign than the margin (or is zero).
+    """
+    f = np.mean if stat == "mean" else np.median
+
+    def margin_of(losses: dict) -> tuple[float, str]:
+        imps = {a: float(improvement(L_init, f(L))) for a, L in losses.items()}
+        nxt = max((a for a in imps if a != "gc-pfo"), key=imps.get)
+        return margin(imps["gc-pfo"], imps[nxt]), nxt
+
+    full = {"gc-pfo": list(gc.values()), **{a: list(v.values()) for a, v in baselines.items()}}
+    m, nxt = margin_of(full)
+    rng = np.random.default_rng(seed)
+    boot = [margin_of({a: rng.choice(L, size=len(L)) for a, L in full.items()})[0] for _ in range(n_boot)]
+    boot = [b for b in boot if np.isfinite(b)]
+    ci = [float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975))] if boot else [math.nan, math.nan]
+    seeds = sorted(set(gc).intersection(*(set(v) for v in baselines.values())))
+    loo = [margin_of({"gc-pfo": [L for s, L in gc.items() if s != k],
+                      **{a: [L for s, L in v.items() if s != k] for a, v in baselines.items()}})[0]
+           for k in seeds] if len(seeds) > 1 else []
+    flips = any(not (x * m > 0) for x in loo)
+    return {"margin": m, "next": nxt, "ci": ci, "loo": [float(min(loo)), float(max(loo))] if loo else None,
+            "one_seed_decides": bool(flips)}

@@ -31,6 +31,35 @@ def _margin_rows(s: dict) -> list[list]:
     return rows
 
 
+def _seeds_rows(s: dict) -> list[list]:
+    """Per task, the headline margin on the mean and on the median of the seeds, each with its 95%
+    interval over resampled seeds and its leave-one-seed-out range."""
+    def one(r: dict) -> list:
+        loo = f"{pct(r['loo'][0])} to {pct(r['loo'][1])}" if r["loo"] else "—"
+        return [f"{pct(r['margin'])} ({label(r['next'])})", f"{pct(r['ci'][0])} to {pct(r['ci'][1])}", loo,
+                "yes" if r["one_seed_decides"] else "no"]
+
+    return [[t, *one(b["margin"]["robust"]["mean"]), *one(b["margin"]["robust"]["median"])]
+            for t, b in s["benchmark"].items() if "robust" in b.get("margin", {})]
+
+
+def _seeds(doc: Doc, s: dict):
+    rows = _seeds_rows(s)
+    if not rows:
+        return
+    doc.p("What one seed can do to the headline: each margin on the seeds' mean (the paper's reading) and on their "
+          "median, with a 95% interval from resampling each algorithm's seeds with replacement (the next best "
+          "baseline chosen again in each resample) and the range of the margins with one seed left out of every "
+          "algorithm in turn. 'One seed decides the sign' where a margin with one seed left out has the other sign.")
+    doc.table(["task", "margin on the mean", "95% interval", "one seed left out", "one seed decides the sign",
+               "margin on the median", "95% interval", "one seed left out", "one seed decides the sign"], rows)
+    which = {("yes", "no"): "the mean", ("no", "yes"): "the median", ("yes", "yes"): "the mean and the median"}
+    decided = [f"{r[0]} ({which[r[4], r[8]]})" for r in rows if (r[4], r[8]) in which]
+    if decided:
+        doc.p("One seed decides the sign of the margin on " + ", ".join(decided) + ": there the headline's winner "
+              "rests on a single seed.")
+
+
 def marked(count: dict | None) -> str:
     """``k of n`` designs whose spread is wider than the tolerance (the stability part's count)."""
     if not count or not count["measured"]:
@@ -51,6 +80,7 @@ def headline(doc: Doc, s: dict, sc: Scale):
           "value it selects is still the first or last of its grid after the grid was extended past that edge.")
     doc.table(["task", "GC-PFO improvement", "next best (improvement)", "margin (ours)",
                "margin on the moved copies' medians", "margin (paper)", "ours - paper"], _margin_rows(s))
+    _seeds(doc, s)
     if "margin_mean" not in s:
         return
     with_margin = [t for t, b in s["benchmark"].items() if "margin" in b]

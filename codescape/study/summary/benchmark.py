@@ -71,6 +71,14 @@ def _frozen(rows) -> list | None:
     return [sum(g["frozen_region_iterations"] for g in got), total]
 
 
+def _robust(L_init: float, selection: dict, base: dict) -> dict:
+    """The headline margin on the seeds' mean and on their median, each with its interval over
+    resampled seeds and its leave-one-seed-out range (:func:`~..definitions.robust_margin`)."""
+    per = {a: dict(zip(selection[a]["seeds"], selection[a]["losses"])) for a in ("gc-pfo", *base)}
+    gc = per.pop("gc-pfo")
+    return {stat: sm.robust_margin(L_init, gc, per, stat) for stat in ("mean", "median")}
+
+
 def _task(ctx: Context, t: str) -> dict:
     Li = ctx.init[t]["L_init"]
     imps, selection, rows = {}, {}, {}
@@ -90,7 +98,8 @@ def _task(ctx: Context, t: str) -> dict:
         nxt = max(base, key=base.get)
         m = sm.margin(imps["gc-pfo"], base[nxt])
         p, palgo = PAPER["margin"][t]
-        out["margin"] = {"next": nxt, "margin": m, "paper": p, "paper_next": palgo, "minus_paper_points": 100 * m - p}
+        out["margin"] = {"next": nxt, "margin": m, "paper": p, "paper_next": palgo, "minus_paper_points": 100 * m - p,
+                         "robust": _robust(Li, selection, base)}
         for v in (v for v in pl.VARIANTS if v in imps):
             out.setdefault("variant_margin", {})[v] = sm.margin(imps[v], base[nxt])
             out.setdefault("variant_over_literal", {})[v] = sm.margin(imps[v], imps["gc-pfo"])
