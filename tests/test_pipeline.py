@@ -200,6 +200,7 @@ def test_the_held_out_part_reads_each_selection_on_seeds_it_never_saw(tmp_path):
     assert s["progress"]["finished"] == s["progress"]["planned"]
     md = markdown(render(json.loads(json.dumps(s))))
     assert "## Held-out seeds (codescape, not the paper's)" in md and "(lowest mean)" in md
+    assert f"| {T} | GC-PFO | GC-PFO (-0.4) | GA (-0.25) | 7 algorithms, 3 to 3 of 3 seeds each |" in md  # the headline's line
 
 
 def test_one_seed_left_out_can_flip_a_margin_and_the_report_says_so():

@@ -60,6 +60,26 @@ def _seeds(doc: Doc, s: dict):
               "rests on a single seed.")
 
 
+def _held_out_winners(doc: Doc, s: dict):
+    """One line per task: the winner on the selection's seeds beside the held-out part's."""
+    wins = s.get("held_out_winners")
+    if not wins:
+        return
+    seeds = ", ".join(map(str, s["held_out_seeds"]))
+    rows = []
+    for t, w in wins.items():
+        ho = s["held_out"][t]
+        ours = s["benchmark"].get(t, {}).get("winner")
+        rows.append([t, label(ours) if ours else "—", f"{label(w['mean'])} ({ho[w['mean']]['mean']:.4g})",
+                     f"{label(w['median'])} ({ho[w['median']]['median']:.4g})",
+                     f"{len(ho)} algorithms, {min(len(r['seeds']) for r in ho.values())} to "
+                     f"{max(len(r['seeds']) for r in ho.values())} of {len(s['held_out_seeds'])} seeds each"])
+    doc.p(f"The same algorithms at their selected settings on seeds {seeds}, which no selection saw (the held-out "
+          "section has every row):")
+    doc.table(["task", "best on the selection's seeds (mean)", "best held-out mean", "best held-out median",
+               "held-out runs finished"], rows)
+
+
 def marked(count: dict | None) -> str:
     """``k of n`` designs whose spread is wider than the tolerance (the stability part's count)."""
     if not count or not count["measured"]:
@@ -81,6 +101,7 @@ def headline(doc: Doc, s: dict, sc: Scale):
     doc.table(["task", "GC-PFO improvement", "next best (improvement)", "margin (ours)",
                "margin on the moved copies' medians", "margin (paper)", "ours - paper"], _margin_rows(s))
     _seeds(doc, s)
+    _held_out_winners(doc, s)
     if "margin_mean" not in s:
         return
     with_margin = [t for t, b in s["benchmark"].items() if "margin" in b]
