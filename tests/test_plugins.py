@@ -5,6 +5,7 @@ and an algorithm joining a committed study with only its own cells run."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import shutil
 import sys
 import textwrap
@@ -203,7 +204,8 @@ def test_the_example_joins_the_committed_smoke_store_and_only_its_cells_run(tmp_
     shutil.copytree(FIXTURE, copy)
     had = {str(p.parent.relative_to(copy / "cells")) for p in (copy / "cells").rglob("cell.json")}
     out = tmp_path / "study"
-    r = reproduce("smoke", out, results=copy, algorithms=[EXAMPLE], progress=False, report=False)
+    parts = json.loads((copy / "study.json").read_text())["only"]["parts"]  # the parts the store has run
+    r = reproduce("smoke", out, results=copy, only=parts, algorithms=[EXAMPLE], progress=False, report=False)
     assert not r["failed"]
     ran = {i for i in r["cells"] if i not in had}
     mine = EXAMPLE.replace(":", ".")
@@ -224,5 +226,5 @@ def test_the_example_joins_the_committed_smoke_store_and_only_its_cells_run(tmp_
     md = markdown(render(s))
     assert "Every algorithm in the study, ranked" in md and "added, not the paper's" in md
     assert (copy / "study.json").read_text().count("random_search") == 1  # the store keeps it in its study
-    again = reproduce("smoke", tmp_path / "again", results=copy, progress=False, report=False)  # no --algorithm
+    again = reproduce("smoke", tmp_path / "again", results=copy, only=parts, progress=False, report=False)  # no --algorithm
     assert sorted(again["cells"]) == sorted(r["cells"])  # the store holds its cells: nothing runs, nothing is lost
