@@ -5,7 +5,8 @@
 margins, grid edges and extensions (:mod:`.benchmark`), the time-step check (:mod:`.timestep`),
 sample efficiency, exploration, the ablation and the best designs (:mod:`.parts`), the landscape
 and the open choices (:mod:`.landscape`), the spread of every reported loss (:mod:`.stability`),
-and what the study cost and ran on (:mod:`.provenance`).
+each algorithm on the held-out seeds (:mod:`.held_out`), and what the study cost and ran on
+(:mod:`.provenance`).
 The result is a plain dict, as JSON stores it: ``summary.json`` is its serialisation, and the
 documents (:mod:`codescape.study.documents`) are rendered from it. The definitions of the
 numbers are in :mod:`codescape.study.definitions`.
