@@ -177,7 +177,7 @@ def test_the_held_out_part_reads_each_selection_on_seeds_it_never_saw(tmp_path):
     for c in pl.benchmark_cells(sc, T):
         v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None
         _finish(root, c, _run_result(LOSSES[(c.algo, v)]))
-    held = StudyPlan(sc, parts, [T], load_results(root)).held_out()
+    held = StudyPlan(sc, parts, [T], load_results(root)).held_out
     runs = {c.best: c for c in held if c.kind == "optimize"}
     assert {c.seed for c in runs.values()} == {100, 101, 102} and not {c.seed for c in runs.values()} & set(sc.seeds)
     for c in runs.values():

@@ -10,6 +10,7 @@ seeds, through the same cells as every other part, so that a variant, a peer or 
 from __future__ import annotations
 
 from .cells import Cell
+from .checks import spread_cell, timestep_cell
 from .scales import Scale
 from .tuning import Selection, algorithms, run_cell
 
@@ -36,11 +37,7 @@ def held_out_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     from .. import tasks as tk
 
     runs = held_out_runs(scale, tasks, sel)
-    spread = {"k": int(scale.stability_k), "eps": float(scale.stability_eps)}
-    factors = [int(f) for f in scale.timestep_factors]
-    checks = [Cell("stability", c.task, dict(c.task_config), seed=c.seed, extra={"design": c.best, **spread})
-              for c in runs]
-    if factors:
-        checks += [Cell("timestep", c.task, dict(c.task_config), seed=c.seed, extra={"design": c.best, "factors": factors})
-                   for c in runs if c.task in tk.refinable()]
+    checks = [spread_cell(scale, c) for c in runs]
+    if scale.timestep_factors:
+        checks += [timestep_cell(scale, c) for c in runs if c.task in tk.refinable()]
     return runs + checks

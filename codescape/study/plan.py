@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from .. import optim
 from .cells import Cell
+from .checks import spread_cell, timestep_cell
 from .held_out import held_out_cells
 from .scales import PARTS, READINGS, TASKS, Scale, in_order
 from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, benchmark, benchmark_cells, best_designs,
@@ -214,9 +215,7 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     factors = [int(f) for f in scale.timestep_factors]
     for t in (t for t in tasks if t in tk.refinable()):
         out.append(Cell("timestep", t, dict(scale.tasks[t]), extra={"init": scale.init_designs, "factors": factors}))
-        out += [Cell("timestep", t, dict(scale.tasks[t]), seed=int(src.seed),
-                     extra={"design": src.best, "factors": factors})
-                for src in selected_cells(scale, [t], sel)]
+        out += [timestep_cell(scale, src) for src in selected_cells(scale, [t], sel)]
     return out
 
 
@@ -245,9 +244,7 @@ def stability_cells(scale: Scale, parts, tasks, sel: Selection) -> list[Cell]:
     (:func:`reported_cells`) and ``scale.stability_k`` copies moved by ``scale.stability_eps``,
     each evaluated alone in float64; a cell of its own over the run's ``best.npz``, so that a
     committed store gains it without recomputing a run."""
-    extra = {"k": int(scale.stability_k), "eps": float(scale.stability_eps)}
-    return [Cell("stability", c.task, dict(c.task_config), seed=c.seed, extra={"design": c.best, **extra})
-            for c in reported_cells(scale, parts, tasks, sel)]
+    return [spread_cell(scale, c) for c in reported_cells(scale, parts, tasks, sel)]
 
 
 #: a design's loss "holds" at the smallest time step when it moves by at most this share of itself
@@ -257,17 +254,18 @@ HOLDS = 0.02
 def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mapping) -> dict:
     """task -> ``best.npz`` of the lowest confirmed loss among the selected settings' designs
     whose loss holds: at the smallest time step within :data:`HOLDS` of itself (on the tasks with a
-    refinement) and, where the stability part ran, with a spread within
+    refinement) and, where the plan measures its spread (the stability part), with a spread within
     :data:`codescape.tasks.stability.TOLERANCE` and no diverged copy."""
     from .. import tasks as tk
     from ..tasks.stability import TOLERANCE
 
     out = {}
+    # the spread a design must hold to, where the plan measures it (the stability part measures every
+    # reported design; the held-out part its own runs' designs only)
+    measured = {c.extra["design"]: c.id for c in stage2(scale, parts, tasks, sel) if c.kind == "stability"}
     for t in tasks:
         checked = {c.extra["design"]: finished[c.id]["result"]["losses"] for c in timestep_cells(scale, [t], sel)
                    if "design" in c.extra and c.id in finished}
-        measured = [c for c in stage2(scale, parts, [t], sel) if c.kind == "stability"]  # where the parts measure spreads
-        spread = {c.extra["design"]: finished[c.id]["result"] for c in measured if c.id in finished} if measured else None
         found = []
         for c in selected_cells(scale, [t], sel):
             path = c.best
@@ -278,8 +276,8 @@ def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mappin
                 f = checked.get(path)
                 if f is None or not abs(f[str(int(scale.timestep_factors[-1]))] - L) <= HOLDS * abs(L):
                     continue
-            if spread is not None:
-                r = spread.get(path)
+            if path in measured:
+                r = finished[measured[path]]["result"] if measured[path] in finished else None
                 if r is None or r["diverged"] or not r["high"] - r["low"] <= TOLERANCE:
                     continue
             found.append((L, path))

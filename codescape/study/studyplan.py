@@ -105,6 +105,7 @@ class StudyPlan:
     def stability(self) -> list[Cell]:
         return pl.stability_cells(self.scale, self.parts, self.tasks, self.selection)
 
+    @cached_property
     def held_out(self) -> list[Cell]:
         """The held-out part's runs and their checks (:func:`~.held_out.held_out_cells`)."""
         return held_out_cells(self.scale, self.tasks, self.selection)

@@ -12,7 +12,7 @@ __all__ = ["held_out"]
 
 def _checks(ctx: Context, kind: str) -> dict:
     """design (``best.npz``) -> the result of the finished held-out check of ``kind``."""
-    return {c.extra["design"]: ctx.results.row(c.id).result for c in ctx.study.held_out()
+    return {c.extra["design"]: ctx.results.row(c.id).result for c in ctx.study.held_out
             if c.kind == kind and c.id in ctx.results}
 
 
@@ -26,7 +26,7 @@ def held_out(ctx: Context) -> dict:
     lowest median; ``held_out_seeds``: the scale's."""
     spread, steps = _checks(ctx, "stability"), _checks(ctx, "timestep")
     out: dict = {}
-    for c in (c for c in ctx.study.held_out() if c.kind == "optimize" and c.id in ctx.results):
+    for c in (c for c in ctx.study.held_out if c.kind == "optimize" and c.id in ctx.results):
         row = out.setdefault(c.task, {}).setdefault(c.algo, {
             "hparams": c.hparams, "population": c.population, "seeds": [], "losses": [], "cells": [],
             "selected_mean": ctx.sel[(c.task, c.algo)]["mean"], "unstable": 0, "measured": 0, "timestep": {}})

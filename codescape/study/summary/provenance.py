@@ -56,7 +56,7 @@ def minutes(ctx: Context) -> dict:
     runs = [c for c in s1 if c.kind == "optimize"]
     ids = {r.id for r in runs}
     runs += [c for t in tasks for c in ctx.bench[t] if c.id not in ids]
-    own = {c.id for c in ctx.study.held_out()}  # the held-out part's own cells, where the study plans the part
+    own = {c.id for c in ctx.study.held_out}  # the held-out part's own cells, where the study plans the part
     held = [c for c in ctx.plan.get("held-out", ()) if c.id in own]
     held_ids = {c.id for c in held}
     s2 = [c for c in pl.stage2(sc, parts, tasks, ctx.selection) if c.id not in held_ids]

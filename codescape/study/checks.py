@@ -1,0 +1,22 @@
+"""The checks of a run's best design, one cell each over its ``best.npz``: its stability spread
+and its time-step check. The stability and time-step parts and the held-out part make them alike."""
+
+from __future__ import annotations
+
+from .cells import Cell
+from .scales import Scale
+
+__all__ = ["spread_cell", "timestep_cell"]
+
+
+def spread_cell(scale: Scale, run: Cell) -> Cell:
+    """``run``'s best design and ``scale.stability_k`` copies moved by ``scale.stability_eps``."""
+    extra = {"k": int(scale.stability_k), "eps": float(scale.stability_eps)}
+    return Cell("stability", run.task, dict(run.task_config), seed=run.seed, extra={"design": run.best, **extra})
+
+
+def timestep_cell(scale: Scale, run: Cell) -> Cell:
+    """``run``'s best design at each of ``scale.timestep_factors`` times smaller time steps."""
+    factors = [int(f) for f in scale.timestep_factors]
+    return Cell("timestep", run.task, dict(run.task_config), seed=int(run.seed),
+                extra={"design": run.best, "factors": factors})
