@@ -197,10 +197,20 @@ def test_the_held_out_part_reads_each_selection_on_seeds_it_never_saw(tmp_path):
     assert (ho["ga"]["unstable"], ho["ga"]["measured"], ho["gc-pfo"]["unstable"]) == (1, 3, 0)
     assert s["held_out_winners"][T] == {"mean": "gc-pfo", "median": "ga"} and s["held_out_seeds"] == [100, 101, 102]
     assert set(ho) == set(s["benchmark"][T]["selection"])  # every algorithm of the study
+    # GC-PFO's held-out margin over the next best paper baseline, L_init -0.2: on the means GC-PFO improves
+    # (-0.2 - -0.4) / 0.2 = 1, GA (-0.2 - -0.55 / 3) / 0.2 = -1 / 12 (SGD, Adam, CMA-ES -0.75): (1 + 1/12) / (1/12) = 13;
+    # on the medians GC-PFO 0, GA 0.25: -100%; without seed 100 GC-PFO's mean is -0.15 against GA's -0.125,
+    # (-0.25 + 0.375) / 0.375 = +33%, without seed 101 (1.75 + 0.25) / 0.25 = +800%: no seed flips the mean's sign
+    hm = s["held_out_margins"][T]
+    assert hm["mean"]["next"] == "ga" and hm["mean"]["margin"] == pytest.approx(13.0)
+    assert hm["mean"]["loo"] == pytest.approx([1 / 3, 8.0]) and not hm["mean"]["one_seed_decides"]
+    assert hm["median"]["next"] == "ga" and hm["median"]["margin"] == pytest.approx(-1.0)
     assert s["progress"]["finished"] == s["progress"]["planned"]
     md = markdown(render(json.loads(json.dumps(s))))
     assert "## Held-out seeds (codescape, not the paper's)" in md and "(lowest mean)" in md
-    assert f"| {T} | GC-PFO | GC-PFO (-0.4) | GA (-0.25) | 7 algorithms, 3 to 3 of 3 seeds each |" in md  # the headline's line
+    line = [ln for ln in md.splitlines() if ln.startswith(f"| {T} | GC-PFO | ")][0]  # the headline's line
+    assert "| GC-PFO (-0.4) | 1300.0% [" in line and "| GA (-0.25) | -100.0% [" in line and line.endswith(
+        " | 7 algorithms, 3 to 3 of 3 seeds each |")
 
 
 def test_one_seed_left_out_can_flip_a_margin_and_the_report_says_so():

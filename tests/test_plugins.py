@@ -152,7 +152,7 @@ def test_the_study_declarations_are_the_algorithms_own():
 
 def test_each_algorithm_declares_its_role_label_colour_and_rank_and_the_study_asks_the_registry():
     from codescape.optim.base import ROLES
-    from codescape.study import names, plan, store, variant
+    from codescape.study import names, plan, store
 
     cls = [optim.resolve(n) for n in optim.names()]
     assert all(c.role in ROLES and c.label and c.colour for c in cls)
@@ -160,7 +160,7 @@ def test_each_algorithm_declares_its_role_label_colour_and_rank_and_the_study_as
     assert plan.BASELINES == ("sgd", "adam", "cma-es", "ga") and plan.VARIANTS == ("gc-pfo+",)
     assert plan.ALGORITHMS == ("gc-pfo", "pfo", "gc-pfo+", "sgd", "adam", "cma-es", "ga")
     assert plan.ABLATIONS == ("gc-pfo", "pfo", "gc-pfo-no-p2", "gc-pfo-no-p3")
-    assert variant.PRESETS == ("gc-pfo+", "gc-pfo++") and optim.names("peer") == ["guided-es", "sep-cma-es", "asebo"]
+    assert optim.names("variant") == ["gc-pfo+", "gc-pfo++"] and optim.names("peer") == ["guided-es", "sep-cma-es", "asebo"]
     assert names.label("cma-es@paper-locomotion") == "CMA-ES (paper-locomotion selection)"
     assert names.label(EXAMPLE) == EXAMPLE and names.colour(EXAMPLE) is None  # nothing imported to name it
 

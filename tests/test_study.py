@@ -406,8 +406,7 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
                     "Ablation", "Landscape structure", "Time-step check",
                     "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration",
                     "Every algorithm in the study, ranked", "Reproducibility: every reported loss",
-                    "codescape's variants on held-out seeds", "The aim for GC-PFO++ (codescape) to replace",
-                    "Why, from the run diagnostics", "The variants at the paper's horizon (manipulation_216)"):
+                    "GC-PFO's held-out margin (mean)"):
         assert heading in md, heading
     s = json.loads((out / "summary.json").read_text())
     assert set(s["benchmark"]) == {"locomotion_84", "manipulation_216"}
@@ -432,6 +431,11 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     assert all(r["seeds"] == [100] and r["measured"] == 1 for t in ho for r in ho[t].values())
     assert all(set(r["timestep"]) >= {"2"} for r in ho["locomotion_84"].values())  # the refinable task's check
     assert "## Held-out seeds (codescape, not the paper's)" in md
+    assert set(s["held_out_margins"]) == {"locomotion_84", "manipulation_216"}  # GC-PFO and the baselines on seed 100
+    m = s["held_out_margins"]["locomotion_84"]["mean"]
+    imps = {a: (s["benchmark"]["locomotion_84"]["L_init"] - r["mean"]) for a, r in ho["locomotion_84"].items()}
+    nxt = max((a for a in imps if a in ("sgd", "adam", "cma-es", "ga")), key=imps.get)
+    assert m["next"] == nxt and m["margin"] == pytest.approx((imps["gc-pfo"] - imps[nxt]) / abs(imps[nxt]))
     assert all(d["best"] or d["holds"] for d in s["designs"])
     # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
     assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md
@@ -501,95 +505,3 @@ def test_report_renders_in_headless_chromium(smoke_study):
     assert title == "codescape study: smoke" and h1.startswith("Scale: smoke")
     assert len(imgs) == n_figures and n_figures >= 12
     assert all(done and nat > 0 and shown > 0 for done, nat, shown in imgs), imgs
-
-
-def test_held_out_compares_on_the_seeds_every_configuration_has_run():
-    from codescape.study.variant import held_out
-
-    def rec(name, seed, loss):
-        return {"task": "locomotion_84", "budget": 5000, "name": name, "seed": seed, "loss": loss}
-
-    recs = [rec("gc-pfo+", 100, -0.8), rec("gc-pfo+", 101, -0.6), rec("gc-pfo", 100, -0.5), rec("gc-pfo", 101, -0.5),
-            rec("adam", 100, -0.6), rec("adam", 101, -0.7), rec("pfo-std", 100, -0.9)]  # pfo-std: seed 100 only
-    (r,) = held_out(recs, {"locomotion_84": -0.2})
-    assert r["seeds"] == [100] and r["best"] == "pfo-std" and r["loss"] == pytest.approx(-0.8)
-    assert r["margin"] == pytest.approx((3.0 - 3.5) / 3.5) and r["over_literal"] == pytest.approx((3.0 - 1.5) / 1.5)
-    assert r["missing"] == ["sgd", "cma-es", "ga", "pfo"]
-    assert held_out([rec("adam", 100, -0.6)], {"locomotion_84": -0.2}) == []  # no preset: no row
-    assert "every" not in r  # only the laptop-tuned baselines have run
-
-
-def test_held_out_sets_every_tuned_baseline_beside_the_laptop_ones_without_moving_them():
-    from codescape.study.variant import held_out
-
-    def rec(name, seed, loss):
-        return {"task": "locomotion_84", "budget": 5000, "name": name, "seed": seed, "loss": loss}
-
-    recs = [rec(n, s, v) for n, v in (("gc-pfo+", -0.8), ("gc-pfo", -0.5), ("adam", -0.6)) for s in (100, 101)]
-    (before,) = held_out(recs, {"locomotion_84": -0.2})
-    recs += [rec("cma-es@paper-locomotion", 100, -1.0),  # stronger, on seed 100 only so far
-             rec("gc-pfo++", 100, -1.2)]  # another preset, not a baseline of this one
-    (r,) = held_out(recs, {"locomotion_84": -0.2})
-    assert {k: r[k] for k in before} == before  # the laptop comparison does not move
-    e = r["every"]
-    assert e["seeds"] == [100] and e["best"] == "cma-es@paper-locomotion" and e["baselines"] == ["adam", "cma-es@paper-locomotion"]
-    assert e["margin"] == pytest.approx((3.0 - 4.0) / 4.0)
-    (pp,) = held_out(recs, {"locomotion_84": -0.2}, preset="gc-pfo++")
-    assert pp["seeds"] == [100] and pp["every"]["margin"] == pytest.approx((5.0 - 4.0) / 4.0)
-
-
-def test_held_out_verdict_holds_every_margin_to_the_aim_and_the_rows_carry_the_runs_diagnostics():
-    from codescape.study.variant import AIM, held_out, verdict
-
-    def rec(name, task, seed, loss, **diag):
-        return {"task": task, "budget": 1000, "name": name, "seed": seed, "loss": loss, "diagnostics": diag}
-
-    # improvements over L_init -0.2: preset 3.0 and 1.0, adam 2.0 on both tasks; gc-pfo@x a tuned baseline of
-    # another study, stronger on task b only
-    recs = [rec("gc-pfo+", "a", s, -0.8, step_rms=2.0 + s - 100, ed=1.5) for s in (100, 101)]
-    recs += [rec("gc-pfo+", "b", 100, -0.4, step_rms=1.0), rec("gc-pfo", "a", 100, -0.5, step_rms=30.0),
-             rec("gc-pfo", "a", 101, -0.5), rec("adam", "a", 100, -0.6), rec("adam", "a", 101, -0.6),
-             rec("adam", "b", 100, -0.6), rec("sgd@x", "b", 100, -1.0)]
-    rows = held_out(recs, {"a": -0.2, "b": -0.2})
-    a, b = rows
-    assert a["diagnostics"] == {"gc-pfo+": {"ed": 1.5, "step_rms": 2.5}}  # literal GC-PFO's seed 101 has none
-    assert b["diagnostics"] == {"gc-pfo+": {"step_rms": 1.0}}
-    (v,) = verdict(rows)
-    assert v["preset"] == "gc-pfo+" and v["rows"] == 2 and v["aim"] == AIM
-    lap, every = (a["margin"], b["margin"]), (a["margin"], b["every"]["margin"])
-    assert lap == pytest.approx((0.5, -0.5)) and every == pytest.approx((0.5, -0.75))
-    assert v["laptop"] == {"mean": pytest.approx(0.0), "positive": 1, "met": False}
-    assert v["every"] == {"mean": pytest.approx(-0.125), "positive": 1, "met": False}
-    (w,) = verdict([a])  # every margin positive and the mean above the aim
-    assert w["every"]["met"] and w["laptop"]["met"]
-
-
-def test_horizon_reads_each_configuration_per_seed_and_compares_on_the_seeds_all_have_run():
-    from codescape.study.variant import horizon
-
-    def rec(name, seed, loss, x, algo=None, **options):
-        return {"name": name, "algo": algo or name, "options": options, "task": "t", "seed": seed, "budget": 100,
-                "population": 10, "loss": loss, "best_x": x}
-
-    assert horizon([]) is None and horizon([rec("adam", 100, 0.0, [0.0])]) is None  # no L_init line
-    init = {"name": "L_init", "task": "t", "seed": 0, "budget": 0, "settings": {}, "loss": 2.0}
-    recs = [init, rec("cma-es", 100, 1.0, [1.0, 0.0]), rec("cma-es", 101, 0.5, [0.0, 0.0]),
-            rec("adam-lr0.1", 101, 0.6, [-1.0, -1.0], "adam", learning_rate=0.1),
-            rec("gc-pfo++", 100, 0.2, [0.5, 1.0]), rec("gc-pfo++", 101, 0.4, [0.5, 1.0]),
-            rec("adam-lr0.1", 100, 0.8, [-1.0, 0.3], "adam", learning_rate=0.1), rec("gc-pfo", 100, 0.0, [0.0, 0.0])]
-    h = horizon(recs)
-    assert (h["task"], h["L_init"], h["budget"], h["population"], h["runs"]) == ("t", 2.0, 100, 10, 7)
-    assert h["seeds"] == [100, 101]
-    assert [r["name"] for r in h["rows"]] == ["gc-pfo", "gc-pfo++", "adam-lr0.1", "cma-es"]  # literal, presets, baselines
-    ad = h["rows"][2]
-    assert ad["seeds"] == [100, 101] and ad["loss"] == [0.8, 0.6] and ad["on_bounds"] == [0.5, 1.0]
-    assert ad["options"] == {"learning_rate": 0.1} and ad["mean"] == pytest.approx(0.7)
-    assert ad["improvement"] == pytest.approx(((2.0 - 0.8) / 2.0 + (2.0 - 0.6) / 2.0) / 2)
-    # the preset against the best baseline on seed 100, the only seed literal GC-PFO has run:
-    # improvements 0.9 (preset), 1.0 (literal), 0.6 (adam), 0.5 (cma-es)
-    pp, lit = h["compared"]["gc-pfo++"], h["compared"]["gc-pfo"]
-    assert pp["seeds"] == [100] and pp["best"] == "adam-lr0.1" and pp["margin"] == pytest.approx((0.9 - 0.6) / 0.6)
-    assert pp["over_literal"] == pytest.approx((0.9 - 1.0) / 1.0)
-    assert lit["seeds"] == [100] and lit["over_literal"] is None and lit["margin"] == pytest.approx((1.0 - 0.6) / 0.6)
-    with pytest.raises(ValueError, match="one budget"):
-        horizon([*recs, {**recs[1], "budget": 200}])

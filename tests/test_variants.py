@@ -214,7 +214,7 @@ def test_round_twos_preset_is_gc_pfo_plus_with_the_guidance_options():
     plus, pp = optim.make("gc-pfo+"), optim.make("gc-pfo++")
     assert isinstance(pp, optim.GCPFOPlus) and optim.names().index("gc-pfo++") == optim.names().index("gc-pfo+") + 1
     differ = {f.name: getattr(pp, f.name) for f in dataclasses.fields(pp) if getattr(pp, f.name) != getattr(plus, f.name)}
-    assert differ == {"selection_cov": 0.2, "chaos_trust": 1.0, "momentum": 0.02}  # frozen from tune2.jsonl's "all"
+    assert differ == {"selection_cov": 0.2, "chaos_trust": 1.0, "momentum": 0.02}  # frozen from its tuning sweep's "all"
     spelled = optim.make("gc-pfo", loss_scaling="standardize", shrinkage=1.0, grad_step=3.0, dead="reseed", **differ)
     assert all(getattr(spelled, f.name) == getattr(pp, f.name) for f in dataclasses.fields(pp))
 

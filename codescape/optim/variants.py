@@ -1,14 +1,13 @@
 """codescape's own GC-PFO variants: named presets of the options beyond the paper.
 
-``gc-pfo+`` is :class:`~codescape.optim.pfo.GCPFO` with other defaults, frozen from the
-tuning sweep alone (``benchmarks/tune_variant.py --phase tune``: the laptop scale's
-settings and budgets, tuning seeds 0-4, ``docs/results/variant/tune.jsonl``; the rule:
-the largest mean margin over each task's best tuned baseline), and reported on held-out
-seeds (``--phase held-out``, seeds 100-104). ``gc-pfo++`` adds the three options of ``optim/guidance.py``: chosen at
-the budgets it is reported at (``--phase tune2``: 25,000 evaluations on the locomotion tasks, the
-laptop sizes on manipulation, then the two finalists at 50,000 on the locomotion tasks;
-``docs/results/variant/tune2.jsonl``, the rule in ``docs/study.md``). ``gc-pfo`` stays the paper's
-literal algorithm. Every default can still be overridden like any option.
+``gc-pfo+`` is :class:`~codescape.optim.pfo.GCPFO` with other defaults, frozen from a
+tuning sweep on seeds 0-4 alone (the laptop scale's settings and budgets; the rule: the
+largest mean margin over each task's best tuned baseline). ``gc-pfo++`` adds the three options
+of ``optim/guidance.py``, chosen by the same rule at the budgets it is reported at (25,000
+evaluations on the locomotion tasks, then the two finalists at 50,000; the laptop sizes on
+manipulation). ``docs/study.md`` tells how; a study's held-out part reports both on seeds no
+selection saw. ``gc-pfo`` stays the paper's literal algorithm. Every default can still be
+overridden like any option.
 """
 
 from __future__ import annotations
@@ -54,7 +53,7 @@ class GCPFOPlus(GCPFO):
 @dataclass(frozen=True)
 class GCPFOPlusPlus(GCPFOPlus):
     """GC-PFO++ (codescape's second variant; module docstring): the candidate ``all`` of its
-    tuning (``--phase tune2``), ``gc-pfo+`` with the three options of ``optim/guidance.py``, the larger mean margin
+    tuning, ``gc-pfo+`` with the three options of ``optim/guidance.py``, the larger mean margin
     of the two finalists over the best reference on the tuning seeds (locomotion at 50,000;
     ``docs/study.md``). Its defaults beyond ``gc-pfo+``'s:
 

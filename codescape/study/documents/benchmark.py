@@ -7,7 +7,6 @@ import json
 
 from ..names import label
 from ..scales import Scale
-from ..summary.landscape import WHY
 from ..tuning import VARIANTS
 from .doc import Doc, pct
 
@@ -60,23 +59,36 @@ def _seeds(doc: Doc, s: dict):
               "rests on a single seed.")
 
 
+def _interval(r: dict | None) -> str:
+    """A robust margin as ``margin [95% interval]``, flagged where one seed decides its sign."""
+    if r is None:
+        return "—"
+    return (f"{pct(r['margin'])} [{pct(r['ci'][0])} to {pct(r['ci'][1])}]"
+            + ("; one seed decides the sign" if r["one_seed_decides"] else ""))
+
+
 def _held_out_winners(doc: Doc, s: dict):
-    """One line per task: the winner on the selection's seeds beside the held-out part's."""
+    """One line per task: the winner on the selection's seeds beside the held-out part's, and
+    GC-PFO's margin on both."""
     wins = s.get("held_out_winners")
     if not wins:
         return
     seeds = ", ".join(map(str, s["held_out_seeds"]))
     rows = []
     for t, w in wins.items():
-        ho = s["held_out"][t]
-        ours = s["benchmark"].get(t, {}).get("winner")
-        rows.append([t, label(ours) if ours else "—", f"{label(w['mean'])} ({ho[w['mean']]['mean']:.4g})",
-                     f"{label(w['median'])} ({ho[w['median']]['median']:.4g})",
+        ho, b = s["held_out"][t], s["benchmark"].get(t, {})
+        ours = b.get("winner")
+        held = s.get("held_out_margins", {}).get(t, {})
+        rows.append([t, label(ours) if ours else "—", _interval(b.get("margin", {}).get("robust", {}).get("mean")),
+                     f"{label(w['mean'])} ({ho[w['mean']]['mean']:.4g})", _interval(held.get("mean")),
+                     f"{label(w['median'])} ({ho[w['median']]['median']:.4g})", _interval(held.get("median")),
                      f"{len(ho)} algorithms, {min(len(r['seeds']) for r in ho.values())} to "
                      f"{max(len(r['seeds']) for r in ho.values())} of {len(s['held_out_seeds'])} seeds each"])
     doc.p(f"The same algorithms at their selected settings on seeds {seeds}, which no selection saw (the held-out "
-          "section has every row):")
-    doc.table(["task", "best on the selection's seeds (mean)", "best held-out mean", "best held-out median",
+          "section has every row), with GC-PFO's margin over the next best of the paper's baselines on each reading "
+          "and its 95% interval over resampled seeds:")
+    doc.table(["task", "best on the selection's seeds (mean)", "GC-PFO's margin there", "best held-out mean",
+               "GC-PFO's held-out margin (mean)", "best held-out median", "GC-PFO's held-out margin (median)",
                "held-out runs finished"], rows)
 
 
@@ -185,95 +197,10 @@ def _variants(doc: Doc, s: dict):
         return
     doc.h(3, "codescape's own variant (not the paper's algorithm)")
     doc.p("Options beyond the paper (codescape/optim/pfo.py), frozen as a preset on tuning seeds 0-4 "
-          "(benchmarks/tune_variant.py, docs/study.md). These are the study's seeds, so this table is not the "
-          "held-out evidence: docs/results/variant/held-out.jsonl is (seeds 100-104).")
+          "(docs/study.md). These are the study's seeds, so this table is not the held-out evidence: the "
+          "held-out section is, where the study has that part.")
     doc.table(["task", "variant", "improvement", "next best baseline (improvement)", "margin",
                "margin over literal GC-PFO"], rows)
-
-
-def _held_out(doc: Doc, s: dict):
-    rows = s.get("variant_held_out")
-    if not rows:
-        return
-    doc.h(3, "codescape's variants on held-out seeds")
-    doc.p("The evidence for the variants: benchmarks/tune_variant.py --phase held-out (docs/results/variant/held-out.jsonl) "
-          "runs each preset, literal GC-PFO and every baseline at the laptop benchmark's tuned settings (PFO under both "
-          "loss scalings) at the laptop scale's task settings, on seeds 100-104 that no choice saw; every loss confirmed "
-          "in float64. It also runs every baseline at a later study's selection, the peers among them: the "
-          "paper-locomotion study's on the locomotion tasks, the current laptop study's on manipulation. The last column "
-          "is the margin over the best of all of them. Each comparison is on the seeds every configuration in it has run.")
-
-    def every(r):
-        e = r.get("every")
-        return "—" if e is None else (f"{pct(e['margin'])} ({label(e['best'])} {e['best_loss']:.4g}; "
-                                      f"{len(e['baselines'])} baselines, seeds {', '.join(map(str, e['seeds']))})")
-
-    doc.table(["task", "B", "variant", "confirmed best (mean)", "best laptop-tuned baseline (mean)", "margin",
-               "margin over literal GC-PFO", "seeds", "baselines not run yet", "margin over every tuned baseline"],
-              [[r["task"], f"{r['budget']:,}", label(r["preset"]), f"{r['loss']:.4g}",
-                f"{label(r['best'])} {r['best_loss']:.4g}", pct(r["margin"]), pct(r["over_literal"]),
-                ", ".join(map(str, r["seeds"])), ", ".join(r["missing"]) or "—", every(r)] for r in rows])
-    for v in s.get("variant_held_out_verdict", []):
-        lap, ev = v["laptop"], v["every"]
-        met = "met" if ev["met"] else f"not met: the mean is {100 * (v['aim'] - ev['mean']):.1f} points short of it" \
-            if ev["mean"] < v["aim"] else "not met: a margin is negative"
-        doc.p(f"The aim for {label(v['preset'])} to replace literal GC-PFO as the default: a positive margin over every "
-              f"tuned baseline on every task and budget, and {pct(v['aim'])} or more on their mean. Over every tuned "
-              f"baseline its mean is {pct(ev['mean'])}, positive on {ev['positive']} of {v['rows']} ({pct(lap['mean'])} "
-              f"and {lap['positive']} of {v['rows']} over the laptop-tuned ones). The aim is {met}.")
-    _held_out_diagnostics(doc, rows)
-
-
-def _held_out_diagnostics(doc: Doc, rows: list[dict]):
-    cols = ("step_rms", "on_bounds", "diverged", "ed", "survivors")
-    # literal GC-PFO's runs appear once per comparison's seeds, not once per preset
-    out = {(r["task"], r["budget"], n, tuple(r["seeds"])): d for r in rows for n, d in r.get("diagnostics", {}).items()}
-    if not out:
-        return
-    doc.p("Why, from the run diagnostics: each variant's and literal GC-PFO's runs on the seeds of its comparison, each "
-          "diagnostic a run's mean over its iterations, averaged over the seeds (read them as in \"Why the literal "
-          "algorithm loses here\": a step longer than the box's half-width puts coordinates on the bounds; an ED of C "
-          "near 1 is a rank-one C).")
-    doc.table(["task", "B", "algorithm", *(WHY[c] for c in cols), "seeds"],
-              [[t, f"{B:,}", label(n), *(f"{d[c]:.3g}" if c in d else "—" for c in cols), ", ".join(map(str, seeds))]
-               for (t, B, n, seeds), d in sorted(out.items())])
-
-
-def _horizon(doc: Doc, s: dict):
-    h = s.get("horizon")
-    if not h:
-        return
-    seeds, rows = h["seeds"], h["rows"]
-    planned = len(rows) * len(seeds)
-    settings = f"; task settings {json.dumps(h['settings'])}" if h["settings"] else ""
-    doc.h(3, f"The variants at the paper's horizon ({h['task']})")
-    doc.p(f"benchmarks/tune_variant.py --phase horizon (docs/results/variant/horizon.jsonl): {h['task']} at the "
-          f"task's own horizon and environments (the paper's{settings}), where the "
-          f"study's scales shorten them: B = {h['budget']:,}, population {h['population']}, held-out seeds "
-          f"{', '.join(map(str, seeds))}; L_init {h['L_init']:.4g} over the designs every algorithm starts from. "
-          "Each cell is a run's float64-confirmed best loss and, in brackets, the share of its design's coordinates "
-          "on the box bounds. " + (f"All {h['runs']} runs are in." if h["runs"] == planned else
-                                   f"{h['runs']} of the {planned} runs are in; an empty cell is a run not made yet."))
-
-    def cell(r, seed):
-        if seed not in r["seeds"]:
-            return ""
-        i = r["seeds"].index(seed)
-        b = r["on_bounds"][i]
-        return f"{r['loss'][i]:.4f}" + ("" if b is None else f" ({100 * b:.0f}%)")
-
-    def name(r):
-        opts = ", ".join(f"{k} {v:g}" if isinstance(v, (int, float)) else f"{k} {v}" for k, v in r["options"].items())
-        return label(r["algo"]) + (f" ({opts})" if opts else "")
-
-    names = {r["name"]: name(r) for r in rows}
-    doc.table(["configuration", *(f"seed {x}" for x in seeds), "mean (seeds run)"],
-              [[names[r["name"]], *(cell(r, x) for x in seeds), f"{r['mean']:.4f} ({len(r['seeds'])})"] for r in rows])
-    for n, c in h["compared"].items():
-        doc.p(f"On the seeds every configuration in its comparison has run ({', '.join(map(str, c['seeds']))}): {label(n)} "
-              f"{c['loss']:.4g} against the best baseline, {names[c['best']]} {c['best_loss']:.4g}; a margin of "
-              f"{pct(c['margin'])} in improvement over L_init" +
-              ("" if c["over_literal"] is None else f", {pct(c['over_literal'])} over literal GC-PFO") + ".")
 
 
 def comparison(doc: Doc, s: dict, sc: Scale):
@@ -308,8 +235,6 @@ def benchmark(doc: Doc, s: dict, sc: Scale, figs: dict):
           "(imp_GC-PFO - imp_next) / |imp_next| over the best of SGD, Adam, CMA-ES and GA.")
     comparison(doc, s, sc)
     _variants(doc, s)
-    _held_out(doc, s)
-    _horizon(doc, s)
     doc.table(["task", "algorithm", "best hyperparameters", "population", "confirmed best (mean ± std)",
                "as found (mean)", "improvement", "frozen region-iterations (all seeds)",
                "designs with a spread > tolerance"], _full_table(s))

@@ -33,7 +33,7 @@ def _benchmark(ctx: Context, out: dict) -> dict:
     """The benchmark's numbers, which the benchmark, efficiency and designs parts share."""
     got = bm.benchmark(ctx)
     bench = got.pop("benchmark")
-    return {**got, **bm.compare(ctx, bench), **bm.held_out(ctx), **ts.timestep(ctx), "benchmark": bench}
+    return {**got, **bm.compare(ctx, bench), **ts.timestep(ctx), "benchmark": bench}
 
 
 def _readings(ctx: Context, out: dict) -> dict:

@@ -1,6 +1,6 @@
 """The benchmark's numbers: each algorithm at its selected setting, improvements, GC-PFO's margin
 (and the variants'), the grid's edges and extensions, the comparison with another scale's
-committed study and the variant's held-out table."""
+committed study."""
 
 from __future__ import annotations
 
@@ -8,13 +8,12 @@ import numpy as np
 
 from .. import plan as pl
 from .. import definitions as sm
-from .. import variant
 from .. import tuning
 from ..names import label
 from ..paper import PAPER
 from .context import Context
 
-__all__ = ["benchmark", "extension_rows", "compare", "held_out"]
+__all__ = ["benchmark", "extension_rows", "compare"]
 
 
 def _grid(ctx: Context, task, algo, best, pending: bool = False) -> tuple[str, list[float], list[float]]:
@@ -166,16 +165,3 @@ def compare(ctx: Context, bench: dict) -> dict:
         "path": ref.other_path, "rows": rows, "margins": margins,
         "other": {"budget": {t: o.budget[t] for t in ctx.tasks if t in o.budget}, "seeds": list(o.seeds),
                   "tasks": {t: o.tasks[t] for t in ctx.tasks if t in o.tasks}}}}
-
-
-def held_out(ctx: Context) -> dict:
-    """codescape's presets on held-out seeds and the horizon check (``study/variant.py``), from the
-    committed runs."""
-    ref, out = ctx.references, {}
-    if ref.held_out is not None and ref.laptop_summary is not None:
-        L0 = {t: b["L_init"] for t, b in ref.laptop_summary["benchmark"].items()}
-        rows = [r for preset in variant.PRESETS for r in variant.held_out(ref.held_out, L0, preset)]
-        out = {"variant_held_out": rows, "variant_held_out_verdict": variant.verdict(rows)} if rows else {}
-    if ref.horizon and (h := variant.horizon(ref.horizon)) is not None:
-        out["horizon"] = h
-    return out

@@ -22,18 +22,11 @@ COMPARE = {"paper-locomotion": "laptop", "paper": "laptop"}
 @dataclass(frozen=True)
 class References:
     """Committed results a report compares with: another scale's ``summary.json``
-    (``other``: its scale's name, ``other_path``: where it was read), the variant's held-out
-    runs (``held_out``: one dict per JSON line) and the laptop study they were run against
-    (``laptop_summary``: ``docs/results/variant/laptop-reference.json``, its ``L_init`` per task),
-    and the horizon check's runs (``horizon``: ``docs/results/variant/horizon.jsonl``). None where
-    there is none."""
+    (``other``: its scale's name, ``other_path``: where it was read). None where there is none."""
 
     other: str | None = None
     other_summary: dict | None = None
     other_path: str | None = None
-    laptop_summary: dict | None = None
-    held_out: list | None = None
-    horizon: list | None = None
 
 
 @dataclass
@@ -109,24 +102,9 @@ def _committed(*parts: str) -> Path | None:
 
 
 def committed(scale_name: str) -> References:
-    """The committed results a study at ``scale_name`` is compared with (:data:`COMPARE`; the
-    laptop study's ``L_init``, the held-out runs and the horizon check for the variant's tables)."""
-    import json
-
-    def summary(name):
-        f = _committed(name, "summary.json")
-        return (f, cio.load_json(f)) if f else (None, None)
-
+    """The committed results a study at ``scale_name`` is compared with (:data:`COMPARE`)."""
     other = COMPARE.get(scale_name)
-    path, theirs = summary(other) if other else (None, None)
-
-    def lines(name):
-        f = _committed("variant", name)
-        return [json.loads(line) for line in f.read_text().splitlines() if line.strip()] if f else None
-
-    # the held-out runs were made against the laptop study pinned at ad77616 (its L_init and selections)
-    pinned = _committed("variant", "laptop-reference.json")
-    reference = cio.load_json(pinned) if pinned else summary("laptop")[1]
-    return References(other if theirs is not None else None, theirs,
-                      str(path.relative_to(path.parents[3])) if path else None, reference, lines("held-out.jsonl"),
-                      lines("horizon.jsonl"))
+    f = _committed(other, "summary.json") if other else None
+    if f is None:
+        return References()
+    return References(other, cio.load_json(f), str(f.relative_to(f.parents[3])))

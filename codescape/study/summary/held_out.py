@@ -4,6 +4,7 @@ selection saw, with the spread and the time-step check of each of its best desig
 from __future__ import annotations
 
 from .. import definitions as sm
+from .. import plan as pl
 from .context import Context
 from .stability import unstable
 
@@ -23,7 +24,9 @@ def held_out(ctx: Context) -> dict:
     tuning seeds beside them (``selected_mean``), how many of its designs are ``unstable`` of those
     ``measured`` (the stability spread) and, per time-step factor, the designs' losses there
     (``timestep``); ``held_out_winners``: task -> the algorithm of the lowest mean and of the
-    lowest median; ``held_out_seeds``: the scale's."""
+    lowest median; ``held_out_margins``: task -> GC-PFO's margin over the next best of the paper's
+    baselines on the held-out seeds, on the mean and on the median, each with its interval and
+    leave-one-seed-out range (:func:`~..definitions.robust_margin`); ``held_out_seeds``: the scale's."""
     spread, steps = _checks(ctx, "stability"), _checks(ctx, "timestep")
     out: dict = {}
     for c in (c for c in ctx.study.held_out if c.kind == "optimize" and c.id in ctx.results):
@@ -43,4 +46,17 @@ def held_out(ctx: Context) -> dict:
         for row in algos.values():
             row.update(sm.held_out_stats(row["losses"]))
         winners[t] = {k: min(algos, key=lambda a: algos[a][k]) for k in ("mean", "median")}
-    return {"held_out": out, "held_out_winners": winners, "held_out_seeds": list(ctx.sc.held_out_seeds)}
+    return {"held_out": out, "held_out_winners": winners, "held_out_margins": _margins(ctx, out),
+            "held_out_seeds": list(ctx.sc.held_out_seeds)}
+
+
+def _margins(ctx: Context, out: dict) -> dict:
+    """task -> ``{"mean", "median"}``: GC-PFO's robust margin on the held-out seeds, where GC-PFO,
+    a paper baseline and ``L_init`` are there."""
+    got = {}
+    for t, algos in out.items():
+        per = {a: dict(zip(r["seeds"], r["losses"])) for a, r in algos.items() if a == "gc-pfo" or a in pl.BASELINES}
+        if "gc-pfo" in per and len(per) > 1 and t in ctx.init:
+            gc = per.pop("gc-pfo")
+            got[t] = {stat: sm.robust_margin(ctx.init[t]["L_init"], gc, per, stat) for stat in ("mean", "median")}
+    return got
