@@ -66,6 +66,7 @@ def test_the_best_design_whose_loss_holds_is_rendered_beside_the_best():
 
     from codescape.study import plan as pl
     from codescape.study import scale
+    from codescape.study.results import CellResult
 
     t = "locomotion_84"
     sc = dataclasses.replace(scale("smoke"), tasks={t: {"steps": 50}}, seeds=(0, 1), timestep_factors=(2,))
@@ -74,21 +75,24 @@ def test_the_best_design_whose_loss_holds_is_rendered_beside_the_best():
     designs = {("gc-pfo", 0): (-1.0, -0.5, 0.0), ("gc-pfo", 1): (-0.8, -0.79, 0.0),
                ("cma-es", 0): (-0.9, -0.9, 1e-3), ("cma-es", 1): (-0.85, -0.84, 0.0)}
     finished = {}
+
+    def finish(c, result):
+        finished[c.id] = CellResult.of({"id": c.id, "spec": c.spec(), "result": result, "seconds": 0.0}, Path("cells") / c.id)
+
     for c in pl.benchmark_cells(sc, t):
         if (c.algo, c.seed) in designs and (c.algo == "gc-pfo" or c.hparams["sigma"] == sc.evo_sigmas[0]):
-            finished[c.id] = {"id": c.id, "spec": c.spec(), "result": {"best_loss": designs[(c.algo, c.seed)][0]}}
+            finish(c, {"best_loss": designs[(c.algo, c.seed)][0]})
     sel = pl.selection(sc, [t], finished)
     parts = ("benchmark", "designs", "stability")
+    by_design = {f"cells/{k}/best.npz": r for k, r in finished.items()}
     for c in pl.timestep_cells(sc, [t], sel):
         if "design" in c.extra:
-            key = next(k for k, v in finished.items() if f"cells/{k}/best.npz" == c.extra["design"])
-            r = finished[key]
-            finished[c.id] = {"result": {"losses": {"1": r["result"]["best_loss"],
-                                                    "2": designs[(r["spec"]["algo"], r["spec"]["seed"])][1]}}}
+            r = by_design[c.extra["design"]]
+            finish(c, {"losses": {"1": r.best_loss, "2": designs[(r.algo, r.seed)][1]}})
     for c in pl.stability_cells(sc, parts, [t], sel):
-        key = c.extra["design"].removeprefix("cells/").removesuffix("/best.npz")
-        L, _, spread = designs[(finished[key]["spec"]["algo"], finished[key]["spec"]["seed"])]
-        finished[c.id] = {"result": {"low": L, "high": L + spread, "median": L, "diverged": False}}
+        r = by_design[c.extra["design"]]
+        L, _, spread = designs[(r.algo, r.seed)]
+        finish(c, {"low": L, "high": L + spread, "median": L, "diverged": False})
     best = pl.best_designs(sc, [t], finished)
     holding = pl.holding_designs(sc, parts, [t], sel, finished)
     assert "/gc-pfo/" in best[t] and "seed0" in best[t]

@@ -18,7 +18,8 @@ from codescape import io as cio
 from codescape.study import definitions as sm
 from codescape.study import plan as pl
 from codescape.study import reproduce, run_study, scale
-from codescape.study.cells import OnDisk, cell_dir
+from codescape.study.cells import cell_dir
+from codescape.study.results import OnDisk
 from codescape.study.documents import report as write_report
 
 
@@ -136,7 +137,7 @@ def test_a_resumed_study_selects_over_the_grids_extensions_too(tmp_path):
         for c in cells:
             loss = -c.hparams["learning_rate"] if c.algo == "sgd" else 0.0
             cio.save_json(cell_dir(tmp_path, c) / "cell.json", {"id": c.id, "spec": c.spec(), "status": "done",
-                                                                 "result": {"best_loss": loss}})
+                                                                 "result": {"best_loss": loss}, "seconds": 0.0})
 
     finish(pl.benchmark_cells(sc, t))
     finish(pl.benchmark(sc, t, OnDisk(tmp_path)))  # the extension wave: SGD at 1.0
@@ -373,9 +374,9 @@ def test_smoke_study_runs_a_part_at_a_time(smoke_dir, only):
                  "--quiet"]) == 0
     new = {k: v for k, v in OnDisk(smoke_dir).items() if k not in before}
     assert new and not (smoke_dir / "report.md").exists()
-    tasks = {v["spec"]["task"] for v in new.values()}
+    tasks = {v.task for v in new.values()}
     assert tasks <= ({o for o in only if o in scale("smoke").tasks} or set(scale("smoke").tasks)), tasks
-    kinds = {v["spec"]["kind"] for v in new.values()}
+    kinds = {v.kind for v in new.values()}
     assert kinds <= {"benchmark": {"optimize", "init", "timestep"}, "ablation": {"optimize", "init"},
                      "landscape": {"landscape", "init"}}[only[0]], kinds
 

@@ -39,7 +39,7 @@ from .. import io as cio
 from ..runs import RunDir, normalise
 
 __all__ = ["Cell", "Kind", "register_kind", "kinds", "execute", "load", "is_done", "cell_dir", "cell_file", "cell_of",
-           "cell_seconds", "inputs", "requires", "finishes", "OnDisk"]
+           "cell_seconds", "inputs", "requires", "finishes"]
 
 
 @dataclass(frozen=True)
@@ -188,31 +188,6 @@ def is_done(root, cell: Cell) -> bool:
 def load(root, cell: Cell) -> dict:
     """The finished cell's ``cell.json``."""
     return cio.load_json(cell_dir(root, cell) / "cell.json")
-
-
-class OnDisk(Mapping):
-    """The finished cells of the study directory ``root`` as a mapping ``cell id -> record``
-    (``cell.json``), read when asked, so that it sees cells as they finish: the form in which
-    the plan (:mod:`.plan`) takes what has finished, as it takes :class:`~.results.Results`."""
-
-    def __init__(self, root):
-        self.root = Path(root)
-
-    def __getitem__(self, cell_id: str) -> dict:
-        f = self.root / "cells" / cell_id / "cell.json"
-        if not f.exists():
-            raise KeyError(cell_id)
-        return cio.load_json(f)
-
-    def __contains__(self, cell_id) -> bool:
-        return (self.root / "cells" / str(cell_id) / "cell.json").exists()
-
-    def __iter__(self):
-        base = self.root / "cells"
-        return (str(f.parent.relative_to(base)) for f in sorted(base.rglob("cell.json")))
-
-    def __len__(self) -> int:
-        return sum(1 for _ in self)
 
 
 def execute(root, cell: Cell) -> dict:

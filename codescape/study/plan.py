@@ -264,20 +264,20 @@ def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mappin
     # reported design; the held-out part its own runs' designs only)
     measured = {c.extra["design"]: c.id for c in stage2(scale, parts, tasks, sel) if c.kind == "stability"}
     for t in tasks:
-        checked = {c.extra["design"]: finished[c.id]["result"]["losses"] for c in timestep_cells(scale, [t], sel)
+        checked = {c.extra["design"]: finished[c.id].result["losses"] for c in timestep_cells(scale, [t], sel)
                    if "design" in c.extra and c.id in finished}
         found = []
         for c in selected_cells(scale, [t], sel):
             path = c.best
             if c.id not in finished:
                 continue
-            L = finished[c.id]["result"]["best_loss"]
+            L = finished[c.id].best_loss
             if t in tk.refinable() and scale.timestep_factors:
                 f = checked.get(path)
                 if f is None or not abs(f[str(int(scale.timestep_factors[-1]))] - L) <= HOLDS * abs(L):
                     continue
             if path in measured:
-                r = finished[measured[path]]["result"] if measured[path] in finished else None
+                r = finished[measured[path]].result if measured[path] in finished else None
                 if r is None or r["diverged"] or not r["high"] - r["low"] <= TOLERANCE:
                     continue
             found.append((L, path))

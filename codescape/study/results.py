@@ -5,9 +5,9 @@ into a :class:`Results`: one :class:`CellResult` per finished cell. Every later 
 summary, the documents) takes this object, never a path; the arrays a cell wrote (its
 history, its designs, a landscape's regions) are reached through the paths its row holds.
 
-A :class:`Results` is also a mapping ``cell id -> record``, the form in which the plan
-(:mod:`.plan`, :mod:`.tuning`) takes what has finished, so that the report and the runner
-walk the same plan.
+A :class:`Results` is also a mapping ``cell id -> CellResult``, the form in which the plan
+(:mod:`.plan`, :mod:`.tuning`) takes what has finished; :class:`OnDisk` is the same mapping
+read while a study runs, so that the report and the runner walk the same plan.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from .. import io as cio
 from .cells import cell_seconds
 from .scales import Scale, from_record
 
-__all__ = ["CellResult", "Results", "load"]
+__all__ = ["CellResult", "Results", "OnDisk", "load"]
 
 
 @dataclass(frozen=True)
@@ -111,8 +111,8 @@ class Results(Mapping):
         self.failed = failed
         self.rows = rows
 
-    def __getitem__(self, cell_id: str) -> dict:
-        return self.rows[cell_id].record
+    def __getitem__(self, cell_id: str) -> CellResult:
+        return self.rows[cell_id]
 
     def __contains__(self, cell_id) -> bool:
         return cell_id in self.rows
@@ -129,6 +129,31 @@ class Results(Mapping):
     def of(self, cells) -> list[CellResult]:
         """The rows of those of ``cells`` that have finished, in their order."""
         return [self.rows[c.id] for c in cells if c.id in self.rows]
+
+
+class OnDisk(Mapping):
+    """The finished cells of the study directory ``root`` as a mapping ``cell id -> CellResult``
+    (its ``cell.json``), read when asked, so that it sees cells as they finish: the form in which
+    the plan (:mod:`.plan`) takes what has finished, as it takes :class:`Results`."""
+
+    def __init__(self, root):
+        self.root = Path(root)
+
+    def __getitem__(self, cell_id: str) -> CellResult:
+        f = self.root / "cells" / cell_id / "cell.json"
+        if not f.exists():
+            raise KeyError(cell_id)
+        return CellResult.of(cio.load_json(f), f.parent)
+
+    def __contains__(self, cell_id) -> bool:
+        return (self.root / "cells" / str(cell_id) / "cell.json").exists()
+
+    def __iter__(self):
+        base = self.root / "cells"
+        return (str(f.parent.relative_to(base)) for f in sorted(base.rglob("cell.json")))
+
+    def __len__(self) -> int:
+        return sum(1 for _ in self)
 
 
 def load(root) -> Results:

@@ -22,7 +22,8 @@ from ..runs import normalise
 from . import packing
 from . import plan as pl
 from . import store
-from .cells import Cell, OnDisk, execute, failure_record, finishes, is_done, load, requires
+from .cells import Cell, execute, failure_record, finishes, is_done, load, requires
+from .results import OnDisk
 from .schedule import InputFailed, Waits
 from .studyplan import StudyPlan
 from . import tuning

@@ -1,7 +1,7 @@
 """One study's plan over the cells that have finished, each piece computed once.
 
 A :class:`StudyPlan` is a snapshot: the scale, the parts and tasks it runs, and what has
-finished (``finished``: cell id -> record, as :class:`~.cells.OnDisk` holds them while the
+finished (``finished``: cell id -> :class:`~.results.CellResult`, as :class:`~.results.OnDisk` holds them while the
 study runs and :class:`~.results.Results` when it is reported). From them it walks the
 benchmark's grid extensions once per task, and takes the selection, the best designs, the
 stages and every part's cells from that one walk. The runner takes a new plan after each
@@ -65,7 +65,7 @@ class StudyPlan:
 
     def benchmark_done(self) -> dict:
         """cell id -> record of every finished benchmark cell of :attr:`bench_tasks`."""
-        return {c.id: self.finished[c.id] for t in self.bench_tasks for c in self.bench[t] if c.id in self.finished}
+        return {c.id: self.finished[c.id].record for t in self.bench_tasks for c in self.bench[t] if c.id in self.finished}
 
     def stage2(self) -> list[Cell]:
         return pl.stage2(self.scale, self.parts, self.tasks, self.selection)

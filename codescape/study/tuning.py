@@ -1,9 +1,9 @@
 """The benchmark grid and its tuning: the grid per task, its extensions past an edge, and the
 selection of each algorithm's setting, all as functions of the scale and of what has finished.
 
-``finished`` is a mapping ``cell id -> record`` (``cell.json``): :class:`~.cells.OnDisk` while
-the study runs, :class:`~.results.Results` when it is reported. The runner's stage 2 and 3 and
-the summary take their selection from the one function here, :func:`selection`.
+``finished`` is a mapping ``cell id -> CellResult`` (:class:`~.results.CellResult`):
+:class:`~.results.OnDisk` while the study runs, :class:`~.results.Results` when it is
+reported. The runner's stage 2 and 3 and the summary take their selection from the one function here, :func:`selection`.
 """
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ def along(cells, algo: str, key: str, best: dict) -> list[Cell]:
 
 def benchmark(scale: Scale, task: str, finished: Mapping | None = None) -> list[Cell]:
     """The benchmark's cells on ``task``: the grid (:func:`benchmark_cells`) and, once they
-    have finished (``finished``: cell id -> record), its extensions past an edge, wave by
+    have finished (``finished``: cell id -> CellResult), its extensions past an edge, wave by
     wave (:func:`extensions`), up to the first wave not yet finished."""
     cells = benchmark_cells(scale, task)
     if finished is None:
@@ -157,16 +157,11 @@ def benchmark(scale: Scale, task: str, finished: Mapping | None = None) -> list[
     return cells
 
 
-def benchmark_rows(records: list[dict]) -> list[dict]:
-    """Flat rows (task, algo, hparams, population, seed, best_loss, id) of optimisation records."""
-    rows = []
-    for r in records:
-        s = r["spec"]
-        if s["kind"] != "optimize":
-            continue
-        rows.append({"task": s["task"], "algo": s["algo"], "hparams": s["hparams"], "population": s["population"],
-                     "seed": s["seed"], "best_loss": r["result"]["best_loss"], "id": r["id"]})
-    return rows
+def benchmark_rows(results) -> list[dict]:
+    """Flat rows (task, algo, hparams, population, seed, best_loss, id) of finished optimisation
+    cells (:class:`~.results.CellResult`)."""
+    return [{"task": r.task, "algo": r.algo, "hparams": r.hparams, "population": r.population, "seed": r.seed,
+             "best_loss": r.best_loss, "id": r.id} for r in results if r.kind == "optimize"]
 
 
 class Selection:
@@ -198,7 +193,7 @@ def best_designs(scale: Scale, tasks, finished: Mapping, bench: dict | None = No
         for c in bench[t]:
             if c.id not in finished:
                 continue
-            L = finished[c.id]["result"]["best_loss"]
+            L = finished[c.id].best_loss
             if best is None or L < best[0]:
                 best = (L, c.best)
         if best is not None:
