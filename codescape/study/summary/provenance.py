@@ -9,7 +9,6 @@ import os
 import platform
 
 from ... import io as cio
-from .. import plan as pl
 from ..scales import PAPER, Scale
 from .context import Context
 
@@ -51,18 +50,18 @@ MINUTE_GROUPS = ("runs (benchmark, ablation, readings)", "landscape", "time-step
 
 def minutes(ctx: Context) -> dict:
     """Compute minutes per task: the optimisation runs of stage 1, the landscape, stage 2, the rest."""
-    sc, parts, tasks = ctx.sc, ctx.parts, ctx.tasks
-    s1 = pl.stage1(sc, parts, tasks)
+    tasks = ctx.tasks
+    s1 = ctx.study.stage1()
     runs = [c for c in s1 if c.kind == "optimize"]
     ids = {r.id for r in runs}
     runs += [c for t in tasks for c in ctx.bench[t] if c.id not in ids]
     own = {c.id for c in ctx.study.held_out}  # the held-out part's own cells, where the study plans the part
     held = [c for c in ctx.plan.get("held-out", ()) if c.id in own]
     held_ids = {c.id for c in held}
-    s2 = [c for c in pl.stage2(sc, parts, tasks, ctx.selection) if c.id not in held_ids]
+    s2 = [c for c in ctx.study.stage2() if c.id not in held_ids]
     groups = dict(zip(MINUTE_GROUPS, (
         runs, [c for c in s1 if c.kind == "landscape"], [c for c in s2 if c.kind != "stability"],
-        [c for c in s1 if c.kind == "init"] + pl.stage3(sc, parts, tasks, ctx.best, ctx.holding),
+        [c for c in s1 if c.kind == "init"] + ctx.study.stage3(),
         [c for c in s2 if c.kind == "stability"], held)))
     out = {t: {g: sum(r.seconds for r in ctx.of(cs) if r.task == t) / 60 for g, cs in groups.items()} for t in tasks}
     return {"minutes": out}
