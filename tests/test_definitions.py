@@ -365,3 +365,32 @@ def test_spearman_averages_tied_ranks_and_selection_reports_the_population_std()
             for s, L in enumerate([1.0, 2.0, 6.0])]
     best = sm.select_best(rows)[("t", "a")]
     assert best["mean"] == 3.0 and best["std"] == pytest.approx(math.sqrt(14 / 3))
+
+
+def test_the_converged_step_rule_on_hand_made_losses():
+    """A step holds when the median change a step four times finer is at most 2% and no design
+    moves by more than 10% unless its spread marks it chaotic; the converged step is the largest
+    that holds, else the one where most designs stay within 2%."""
+    from codescape.study import convergence as cv
+
+    assert (cv.MEDIAN_TOL, cv.MAX_TOL, cv.FINER) == (0.02, 0.10, 4)
+    assert cv.change(-1.0, -0.97) == pytest.approx(0.03) and cv.change(-0.5, -0.55) == pytest.approx(0.1)
+    assert cv.change(0.0, 0.0) == 0.0 and cv.change(0.0, 1e-9) == math.inf and cv.change(-1.0, math.nan) == math.inf
+    # changes 1%, 1.5%, 3%: median 1.5% holds; a fourth design at 30% that is not chaotic breaks it
+    ok = cv.step_verdict([-1.0, -1.0, -1.0], [-0.99, -1.015, -0.97], [False] * 3)
+    assert ok["median"] == pytest.approx(0.015) and ok["within"] == 2 and ok["holds"] and not ok["outliers"]
+    bad = cv.step_verdict([-1.0, -1.0, -1.0, -1.0, -1.0], [-0.99, -1.015, -0.97, -0.7, -1.0], [False] * 5)
+    assert bad["median"] == pytest.approx(0.015) and bad["outliers"] == [3] and not bad["holds"]
+    chaos = cv.step_verdict([-1.0, -1.0, -1.0, -1.0, -1.0], [-0.99, -1.015, -0.97, -0.7, -1.0],
+                            [False, False, False, True, False])
+    assert chaos["holds"] and not chaos["outliers"]  # the chaotic design may move
+    # every change 2.5% (median over 2%): no design is an outlier, the step does not hold
+    assert not cv.step_verdict([-1.0] * 3, [-0.975] * 3, [False] * 3)["holds"]
+    with pytest.raises(ValueError, match="one loss, finer loss and chaos mark per design"):
+        cv.step_verdict([-1.0], [-1.0, -1.0], [False])
+    # dt / 2 and dt / 4 hold: dt / 2 is the converged step (the cheaper one)
+    assert cv.converged_step({1: bad, 2: chaos, 4: ok}) == {"factor": 2, "holds": True}
+    # none holds: the most designs within 2% (dt: 3 of 5; dt / 2: 2 of 3; dt / 4: 2 of 3, the tie goes to dt / 2)
+    none = {1: bad, 2: {**ok, "holds": False}, 4: {**ok, "holds": False}}
+    assert cv.converged_step(none) == {"factor": 2, "holds": False}
+    assert cv.converged_step({1: bad, 2: {**bad, "within": 1}}) == {"factor": 1, "holds": False}
