@@ -132,11 +132,26 @@ def test_refined_keeps_the_span_of_time_and_the_damping_per_second():
     assert r["steps"] == 397 and r["dt"] == 0.0005 and r["contact"] is False and "physics.dt" not in r
     assert (r["steps"] - 1) * r["dt"] == pytest.approx(99 * 0.002)
     assert r["damping"] ** 4 == pytest.approx(0.96)  # four refined steps damp as one
-    assert tasks.refinable() == ["locomotion_155", "locomotion_84"]
-    for bad, says in ((("manipulation_216", 2), "tasks with one: locomotion_155, locomotion_84"),
-                      (("locomotion_84", 0), "a whole number >= 1"), (("locomotion_84", 1.5), "a whole number >= 1")):
+    assert tasks.refinable() == ["locomotion_155", "locomotion_84", "manipulation_216", "manipulation_320"]
+    for bad, says in ((("locomotion_84", 0), "a whole number >= 1"), (("locomotion_84", 1.5), "a whole number >= 1")):
         with pytest.raises(ValueError, match=says):
             tasks.refined(*bad)
+
+
+def test_a_task_without_a_refinement_is_named_with_those_that_have_one(monkeypatch):
+    import dataclasses
+
+    from codescape.tasks import base
+
+    @dataclasses.dataclass(frozen=True)
+    class Plain:
+        steps: int = 10
+
+    monkeypatch.setitem(base._REGISTRY, "plain", (lambda cfg: None, Plain))
+    assert "plain" not in tasks.refinable()
+    with pytest.raises(ValueError, match="task 'plain' has no time-step refinement; tasks with one: locomotion_155, "
+                                         "locomotion_84, manipulation_216, manipulation_320"):
+        tasks.refined("plain", 2)
 
 
 def test_a_refined_fall_converges_at_first_order(x64):

@@ -247,3 +247,26 @@ def test_buckling_tangent_rule_equals_the_derivative_of_the_indexed_form(x64, rn
     ct = jnp.asarray(rng.normal(size=x.shape))
     for vg, vw in zip(jax.vjp(got, x, rest_area)[1](ct), jax.vjp(want, x, rest_area)[1](ct)):
         np.testing.assert_allclose(vg, vw, rtol=1e-10, atol=1e-10)
+
+
+@pytest.mark.parametrize("name", ["manipulation_216", "manipulation_320"])
+def test_refined_keeps_the_instants_of_the_schedules_and_the_environments(name):
+    """A refined configuration simulates the same span of time: the keyframes, the first torque and
+    every torque segment fall at the same instants, and the environments' torques are the same."""
+    small = tasks.make(name).info.small
+    coarse = tasks.make(name, **small)
+    r = tasks.refined(name, 4, **small)
+    assert r["steps"] == (small["steps"] - 1) * 4 + 1 and r["refinement"] == 4 and r["torque_every"] == 400
+    assert r["damping"] ** 4 == pytest.approx(coarse.config.physics.damping)
+    fine = tasks.make(name, **r)
+    dt, dt4 = coarse.config.physics.dt, fine.config.physics.dt
+    assert dt4 == pytest.approx(dt / 4) and (fine.config.steps - 1) * dt4 == pytest.approx((small["steps"] - 1) * dt)
+    np.testing.assert_allclose(fine.model.keyframe_steps * dt4, coarse.model.keyframe_steps * dt)
+    assert fine.model.torque_start * dt4 == pytest.approx(coarse.model.torque_start * dt)
+    assert fine.model.torque_every * dt4 == pytest.approx(coarse.model.torque_every * dt)
+    np.testing.assert_array_equal(fine.env_torque, coarse.env_torque)
+    assert tasks.make(name).model.torque_start == 1200  # the paper's horizon: half of T = 2400, unrefined
+    assert tasks.refined(name, 2, **r)["refinement"] == 8  # a refinement of a refinement
+    with pytest.raises(ValueError, match="refinement must be >= 1 and divide steps - 1"):
+        tasks.make(name, steps=60, refinement=2)
+

@@ -14,6 +14,7 @@ import pytest
 from codescape import io as cio
 from codescape.study import load_results, plan as pl, scale, store, summarise
 from codescape.study.cells import Cell, cell_dir
+from codescape.study.checks import spread_cell
 from codescape.study.documents import render
 from codescape.study.documents import benchmark as db
 from codescape.study.documents.doc import Doc, markdown
@@ -278,3 +279,45 @@ def test_every_report_opens_with_what_its_scale_can_show_and_defines_its_headlin
     head = md[md.index("## Headline"):]
     assert head.index("An algorithm's improvement is (L_init - L) / |L_init|") < head.index("| task |")
     assert "on an edge when" in head[:head.index("| task |")]
+
+
+def test_the_convergence_part_judges_each_candidate_step_on_the_designs_found_at_it(tmp_path):
+    """Factor 1 reuses the benchmark's runs: every design moves 1% four times finer but GC-PFO's, which
+    move 30% and are not chaotic, so dt does not hold. At dt / 2 every design moves 1.5% but CMA-ES
+    seed 0's, 20%, which its spread marks chaotic: dt / 2 holds and is the converged step."""
+    from codescape.study import convergence as cv
+
+    root, parts = tmp_path / "conv", ("benchmark", "convergence")
+    sc = dataclasses.replace(SC, timestep_factors=(2,), convergence_factors=(1, 2))
+    cio.save_json(root / "study.json", {"scale": sc.record(), "versions": {}, "executor": "in-process", "pack": 0,
+                                        "only": {"parts": list(parts), "tasks": [T]}})
+    for c in pl.init_cells(sc, [T]):
+        _finish(root, c, {"L_init": L_INIT, "losses": [L_INIT], "nominal_loss": -0.1})
+    for c in pl.benchmark_cells(sc, T):
+        v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None
+        _finish(root, c, _run_result(LOSSES[(c.algo, v)]))
+    runs = StudyPlan(sc, parts, [T], load_results(root)).convergence
+    assert set(runs) == {1, 2} and len(runs[1]) == len(runs[2]) == 7 * 3  # every algorithm, every seed
+    assert all(c.id in load_results(root) for c in runs[1])  # the benchmark's own runs
+    assert all(c.task_config["steps"] == 99 and c.extra == {"refined": 2} for c in runs[2])
+    for k, cs in runs.items():
+        for c in cs:
+            L = LOSSES[(c.algo, c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None)]
+            if k == 2:
+                _finish(root, c, _run_result(L))
+            move = (0.3 if c.algo == "gc-pfo" else 0.01) if k == 1 else (0.2 if (c.algo, c.seed) == ("cma-es", 0) else 0.015)
+            _finish(root, cv.finer_cell(c), {"losses": {"1": L, "4": L * (1 - move)}, "source": c.best})
+            high = L + (1e-3 if k == 2 and (c.algo, c.seed) == ("cma-es", 0) else 0.0)
+            _finish(root, spread_cell(sc, c), {"source": c.best, "loss": L, "median": L, "low": L, "high": high,
+                                               "diverged": False, "losses": [], "eps": 1e-12, "k": 16, "seed": c.seed})
+    s = summarise(load_results(root), References())
+    g = s["convergence"][T]
+    one, two = g["factors"]["1"]["verdict"], g["factors"]["2"]["verdict"]
+    assert one["median"] == pytest.approx(0.01) and len(one["outliers"]) == 3 and not one["holds"]
+    assert {g["factors"]["1"]["designs"][i]["algo"] for i in one["outliers"]} == {"gc-pfo"}
+    assert two["median"] == pytest.approx(0.015) and not two["outliers"] and two["holds"]
+    assert g["converged"] == {"factor": 2, "holds": True} and s["convergence_finer"] == 4
+    md = markdown(render(json.loads(json.dumps(s))))
+    assert "## A converged time step (codescape, not the paper's)" in md
+    assert "| dt | 21 of 21 | 1.0% | 18 of 21 | GC-PFO seed 0, GC-PFO seed 1, GC-PFO seed 2 | no |" in md
+    assert "| dt / 2 | 21 of 21 | 1.5% | 20 of 21 | — | yes |" in md and "Converged step: dt / 2" in md

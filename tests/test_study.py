@@ -407,7 +407,7 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
                     "Ablation", "Landscape structure", "Time-step check",
                     "The choices the paper leaves open", "Best co-designs", "Failed cells", "Configuration",
                     "Every algorithm in the study, ranked", "Reproducibility: every reported loss",
-                    "GC-PFO's held-out margin (mean)"):
+                    "GC-PFO's held-out margin (mean)", "A converged time step (codescape, not the paper's)"):
         assert heading in md, heading
     s = json.loads((out / "summary.json").read_text())
     assert set(s["benchmark"]) == {"locomotion_84", "manipulation_216"}
@@ -438,6 +438,11 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     nxt = max((a for a in imps if a in ("sgd", "adam", "cma-es", "ga")), key=imps.get)
     assert m["next"] == nxt and m["margin"] == pytest.approx((imps["gc-pfo"] - imps[nxt]) / abs(imps[nxt]))
     assert all(d["best"] or d["holds"] for d in s["designs"])
+    # the convergence part: every algorithm searching at dt and dt / 2 on the checked task, judged four times finer
+    cv = s["convergence"]
+    assert set(cv) == {"locomotion_84"} and set(cv["locomotion_84"]["factors"]) == {"1", "2"}
+    assert all(len(r["designs"]) == r["planned"] == len(ho["locomotion_84"]) for r in cv["locomotion_84"]["factors"].values())
+    assert cv["locomotion_84"]["converged"]["factor"] in (1, 2)
     # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
     assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md
     assert md.count("95% CI") >= 3 * 3 * len(s["benchmark"]) and set(s["patterns"]["locomotion_84"]["raw"]["verdict"]) == {"1", "2", "3"}
@@ -452,7 +457,8 @@ def test_report_counts_time_step_designs_that_moved_on_another_build(smoke_study
     shutil.copytree(smoke_study, root, ignore=shutil.ignore_patterns("checkpoint.*"))
     recs = [json.loads(p.read_text()) for p in sorted(root.glob("cells/locomotion_84/timestep/*/seed0/cell.json"))]
     # GC-PFO's design: it has one setting, so the change below cannot move a selection
-    (rec,) = [r for r in recs if "/gc-pfo/" in r["spec"]["extra"].get("design", "")]
+    (rec,) = [r for r in recs if "/gc-pfo/" in r["spec"]["extra"].get("design", "")
+              and r["spec"]["extra"]["factors"] == [2]]  # the time-step check's, not the convergence part's
     src = root / Path(rec["spec"]["extra"]["design"]).parent / "cell.json"
     r = json.loads(src.read_text())
     r["result"]["best_loss"] += 0.25  # as if its run had rounded another way, on another machine

@@ -82,7 +82,8 @@ class Cell:
       algo, hparams, seed, budget, population, restarts: the run (``optimize``).
       keep: designs kept per iteration for the exploration figure (0: none).
       confirm_points: confirmation points of the run.
-      extra: kind-specific settings (``landscape``: regions, samples;
+      extra: kind-specific settings (``optimize``: ``refined``, the factor its task's time step
+        is smaller than the scale's, where it is; ``landscape``: regions, samples;
         ``init``: designs; ``render``: the design's source cell and frames;
         ``timestep``: the design's source cell, or ``init`` (the number of initial
         designs), and the refinement factors).
@@ -110,7 +111,8 @@ class Cell:
         if self.kind == "optimize":
             parts = [self.algo.replace(":", "."), _hp_text(self.hparams), f"pop{self.population}-B{self.budget}"
                      + ("-restarts" if self.restarts else "") + (f"-keep{self.keep}" if self.keep else "")
-                     + (f"-cp{self.confirm_points}" if self.confirm_points != 12 else "")]
+                     + (f"-cp{self.confirm_points}" if self.confirm_points != 12 else "")
+                     + (f"-{_hp_text(self.extra)}" if self.extra else "")]
         else:
             extra = {k: v for k, v in self.extra.items() if k != "design"}
             if "design" in self.extra:  # the rendered design's source, short

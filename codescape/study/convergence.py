@@ -19,6 +19,11 @@ The task's **converged step** is the largest candidate step that holds (the chea
 none holds, that is a finding, not a failure: the converged step is then the one at which the
 most designs change by at most :data:`MEDIAN_TOL` (ties: the larger step), reported with
 ``holds = False``.
+
+The ``convergence`` part (codescape, not the paper's) makes the measurement as cells of the
+study (:func:`convergence_cells`): every algorithm of the study at its selected setting, searching
+at each of ``Scale.convergence_factors``, with the time-step check of its best design
+:data:`FINER` times finer and its stability spread. At factor 1 the runs are the benchmark's own.
 """
 
 from __future__ import annotations
@@ -28,7 +33,13 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["MEDIAN_TOL", "MAX_TOL", "FINER", "change", "step_verdict", "converged_step"]
+from .cells import Cell
+from .checks import spread_cell
+from .scales import Scale
+from .tuning import Selection, algorithms
+
+__all__ = ["MEDIAN_TOL", "MAX_TOL", "FINER", "change", "step_verdict", "converged_step", "convergence_runs",
+           "convergence_cells"]
 
 #: the median change a converged step allows
 MEDIAN_TOL = 0.02
@@ -81,3 +92,46 @@ def converged_step(verdicts: Mapping[int, dict]) -> dict:
         return {"factor": held[0], "holds": True}
     best = max(sorted(verdicts), key=lambda k: verdicts[k]["within"] / verdicts[k]["designs"])
     return {"factor": best, "holds": False}
+
+
+def _config(scale: Scale, task: str, factor: int) -> dict:
+    """The scale's configuration of ``task`` at a ``factor`` times smaller time step."""
+    from .. import tasks as tk
+
+    return dict(scale.tasks[task]) if factor == 1 else tk.refined(task, int(factor), **scale.tasks[task])
+
+
+def convergence_runs(scale: Scale, tasks, sel: Selection) -> dict[int, list[Cell]]:
+    """factor -> every algorithm of the study at its selected setting on each task of the time-step
+    check, searching at ``dt / factor`` (``Scale.convergence_seeds``, ``convergence_budget``)."""
+    seeds = scale.convergence_seeds if scale.convergence_seeds is not None else scale.seeds
+    out = {}
+    for k in scale.convergence_factors:
+        cells = []
+        for t in (t for t in tasks if t in scale.timestep_checked()):
+            budget = (scale.convergence_budget or {}).get(t) or scale.budget[t]
+            # the benchmark's own runs at factor 1 (those of the exploration task keep their designs)
+            own = k == 1 and budget == scale.budget[t] and t == scale.exploration_task
+            for algo in algorithms(scale):
+                best = sel.get(t, algo)
+                if best is not None:
+                    cells += [Cell("optimize", t, _config(scale, t, k), algo, dict(best["hparams"]), int(s), int(budget),
+                                   best["population"], keep=scale.exploration_keep if own else 0,
+                                   extra={"refined": int(k)} if k != 1 else {}) for s in seeds]
+        out[int(k)] = cells
+    return out
+
+
+def finer_cell(run: Cell) -> Cell:
+    """``run``'s best design :data:`FINER` times finer than the step it was found at."""
+    return Cell("timestep", run.task, dict(run.task_config), seed=int(run.seed),
+                extra={"design": run.best, "factors": [FINER]})
+
+
+def convergence_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
+    """The runs of :func:`convergence_runs` and the checks of their best designs: the loss
+    :data:`FINER` times finer (:func:`finer_cell`) and the stability spread. A check reads its
+    run's ``best.npz``, so it starts once the run has finished."""
+    runs = [c for cs in convergence_runs(scale, tasks, sel).values() for c in cs]
+    return runs + [finer_cell(c) for c in runs] + [spread_cell(scale, c) for c in runs]
+

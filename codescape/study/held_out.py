@@ -31,13 +31,10 @@ def held_out_runs(scale: Scale, tasks, sel: Selection) -> list[Cell]:
 
 def held_out_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     """The runs (:func:`held_out_runs`) and the checks of their best designs: the stability
-    spread (``stability_k`` copies) and, on the tasks with a refinement, the time-step check at
-    ``timestep_factors``. A check reads its run's ``best.npz``, so it starts once the run has
+    spread (``stability_k`` copies) and, on the tasks of the time-step check
+    (:meth:`~.scales.Scale.timestep_checked`), that check. A check reads its run's ``best.npz``, so it starts once the run has
     finished (:class:`~.schedule.Waits`)."""
-    from .. import tasks as tk
-
     runs = held_out_runs(scale, tasks, sel)
     checks = [spread_cell(scale, c) for c in runs]
-    if scale.timestep_factors:
-        checks += [timestep_cell(scale, c) for c in runs if c.task in tk.refinable()]
+    checks += [timestep_cell(scale, c) for c in runs if c.task in scale.timestep_checked()]
     return runs + checks

@@ -30,8 +30,8 @@ __all__ = ["pack", "members", "run_pack"]
 
 
 def _key(c: Cell):
-    if c.kind != "optimize" or c.restarts or c.keep or c.confirm_points != 12:
-        return None
+    if c.kind != "optimize" or c.restarts or c.keep or c.confirm_points != 12 or c.extra:
+        return None  # a pack's members are plain runs
     from .. import optim
 
     numeric = set(type(optim.make(c.algo)).numeric)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from .. import optim
 from .cells import Cell
 from .checks import spread_cell, timestep_cell
+from .convergence import convergence_cells
 from .held_out import held_out_cells
 from .scales import PARTS, READINGS, TASKS, Scale, in_order
 from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, benchmark, benchmark_cells, best_designs,
@@ -204,16 +205,12 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     """The time-step check (codescape, beyond the paper): every algorithm's confirmed best
     design of each seed at its selected setting, re-evaluated in float64 at each of
     ``scale.timestep_factors`` (a time step that many times smaller, the same span of time),
-    on the tasks with a refinement (:func:`codescape.tasks.refinable`); and ``L_init`` there,
+    on the tasks of the check (:meth:`~.scales.Scale.timestep_checked`); and ``L_init`` there,
     from the designs of :func:`init_cells`, so that improvements and margins can be taken at
     each time step."""
-    from .. import tasks as tk
-
-    if not scale.timestep_factors:
-        return []
     out = []
     factors = [int(f) for f in scale.timestep_factors]
-    for t in (t for t in tasks if t in tk.refinable()):
+    for t in (t for t in tasks if t in scale.timestep_checked()):
         out.append(Cell("timestep", t, dict(scale.tasks[t]), extra={"init": scale.init_designs, "factors": factors}))
         out += [timestep_cell(scale, src) for src in selected_cells(scale, [t], sel)]
     return out
@@ -253,10 +250,9 @@ HOLDS = 0.02
 
 def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mapping) -> dict:
     """task -> ``best.npz`` of the lowest confirmed loss among the selected settings' designs
-    whose loss holds: at the smallest time step within :data:`HOLDS` of itself (on the tasks with a
-    refinement) and, where the plan measures its spread (the stability part), with a spread within
-    :data:`codescape.tasks.stability.TOLERANCE` and no diverged copy."""
-    from .. import tasks as tk
+    whose loss holds: at the smallest time step within :data:`HOLDS` of itself (on the tasks of the
+    time-step check) and, where the plan measures its spread (the stability part), with a spread
+    within :data:`codescape.tasks.stability.TOLERANCE` and no diverged copy."""
     from ..tasks.stability import TOLERANCE
 
     out = {}
@@ -272,7 +268,7 @@ def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mappin
             if c.id not in finished:
                 continue
             L = finished[c.id].best_loss
-            if t in tk.refinable() and scale.timestep_factors:
+            if t in scale.timestep_checked():
                 f = checked.get(path)
                 if f is None or not abs(f[str(int(scale.timestep_factors[-1]))] - L) <= HOLDS * abs(L):
                     continue
@@ -345,6 +341,8 @@ PLAN = {p.name: p for p in (
     Part("designs", grids=_all, stage1=init_cells, stage3=design_cells),
     Part("stability", stage2=lambda sc, parts, tasks, sel: stability_cells(sc, parts, tasks, sel)),
     Part("held-out", grids=_all, stage1=init_cells, stage2=lambda sc, parts, tasks, sel: held_out_cells(sc, tasks, sel)),
+    Part("convergence", grids=_all, stage1=init_cells,
+         stage2=lambda sc, parts, tasks, sel: convergence_cells(sc, tasks, sel)),
 )}
 assert tuple(PLAN) == PARTS, "every part of scales.PARTS is planned, in its order"
 

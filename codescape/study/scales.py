@@ -19,7 +19,7 @@ TASKS = ("locomotion_84", "locomotion_155", "manipulation_216", "manipulation_32
 
 #: the study's parts, in the order they run (``--only`` takes these names and task names)
 PARTS = ("benchmark", "efficiency", "exploration", "ablation", "landscape", "readings", "designs", "stability",
-         "held-out")
+         "held-out", "convergence")
 
 
 def in_order(parts) -> list[str]:
@@ -75,8 +75,9 @@ class Scale:
       timestep_factors: the time-step check (codescape, not the paper's): each
         algorithm's best design per seed at its selected setting re-evaluated in
         float64 with a ``factor`` times smaller time step over the same span of time
-        (:func:`codescape.tasks.refined`), on the tasks that have a refinement;
-        empty: no check.
+        (:func:`codescape.tasks.refined`); empty: no check.
+      timestep_tasks: the tasks of the time-step check (None: every task of the scale with a
+        refinement, :func:`codescape.tasks.refinable`).
       slice_grid: points per side of the landscape slices.
       stability_k, stability_eps: the ``stability`` part (codescape, not the paper's): every
         best design the report shows (the benchmark's selected settings, the ablation, the
@@ -86,6 +87,12 @@ class Scale:
       held_out_seeds: the ``held-out`` part (codescape, not the paper's): every algorithm of the
         study at its selected setting on these seeds, which no selection sees (they must not
         overlap ``seeds``), with the stability spread and the time-step check of each best design.
+      convergence_factors, convergence_seeds, convergence_budget: the ``convergence`` part
+        (codescape, not the paper's; :mod:`~.convergence`): every algorithm of the study at its
+        selected setting searching at ``dt / k`` for each ``k`` of ``convergence_factors``, on
+        ``convergence_seeds`` (None: ``seeds``) with ``convergence_budget`` (task -> B; None: the
+        benchmark's), on the tasks of the time-step check; at ``k = 1`` these are the benchmark's
+        own runs.
       algorithms: algorithms added to the study beside the paper's and codescape's
         (``codescape reproduce --algorithm NAME``; names or ``module.path:ClassName``),
         each run through every part that takes a benchmark algorithm at its selected setting.
@@ -117,16 +124,38 @@ class Scale:
     render_frames: int = 120
     slice_grid: int = 25
     timestep_factors: tuple = (2, 4)
+    timestep_tasks: tuple | None = None
     algorithms: tuple = ()
     stability_k: int = 16
     stability_eps: float = 1e-12
     held_out_seeds: tuple = (100, 101, 102, 103, 104)
+    convergence_factors: tuple = (1, 2, 4)
+    convergence_seeds: tuple | None = None
+    convergence_budget: dict | None = None
 
     def __post_init__(self):
         both = sorted(set(self.seeds) & set(self.held_out_seeds))
         if both:
             raise ValueError(f"scale {self.name}: held_out_seeds {tuple(self.held_out_seeds)} overlap the seeds the "
                              f"selection sees {tuple(self.seeds)} (both hold {both})")
+        if self.timestep_tasks is not None:
+            from .. import tasks as tk
+
+            can = [t for t in self.tasks if t in tk.refinable()]
+            bad = [t for t in self.timestep_tasks if t not in can]
+            if bad:
+                raise ValueError(f"scale {self.name}: timestep_tasks {bad} are not tasks of the scale with a "
+                                 f"refinement; choose from {', '.join(can)}")
+
+    def timestep_checked(self) -> list[str]:
+        """The tasks of the time-step check: ``timestep_tasks`` (None: every task of the scale with a
+        refinement), none without ``timestep_factors``."""
+        from .. import tasks as tk
+
+        if not self.timestep_factors:
+            return []
+        return [t for t in self.tasks if t in tk.refinable()
+                and (self.timestep_tasks is None or t in self.timestep_tasks)]
 
     def record(self) -> dict:
         return dataclasses.asdict(self)
@@ -197,7 +226,9 @@ SMOKE = Scale(
     render_frames=8,
     slice_grid=4,  # 16 points: the same batch shape as the populations
     timestep_factors=(2,),
+    timestep_tasks=("locomotion_84",),  # the check's code on one task: a refined manipulation program costs a compile
     held_out_seeds=(100,),
+    convergence_factors=(1, 2),
 )
 
 #: the paper's protocol at the paper's sizes on the two locomotion tasks (the study that runs on
@@ -231,8 +262,13 @@ def scale(name_or_scale) -> Scale:
 
 
 def from_record(record: dict) -> Scale:
-    """The :class:`Scale` a study recorded (``study.json``'s ``scale``, as JSON stores it)."""
+    """The :class:`Scale` a study recorded (``study.json``'s ``scale``, as JSON stores it); a field
+    the record lacks (it was written before the field existed) is the named scale's, else the
+    default."""
     fields = {f.name for f in dataclasses.fields(Scale)}
     kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in record.items() if k in fields}
     kw["evo_populations"] = {t: tuple(v) for t, v in kw.get("evo_populations", {}).items()}
+    named = SCALES.get(kw.get("name"))
+    if named is not None:
+        kw = {**{f: getattr(named, f) for f in fields if f not in kw}, **kw}
     return Scale(**kw)

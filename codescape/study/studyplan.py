@@ -17,6 +17,7 @@ from functools import cached_property
 from . import plan as pl
 from . import tuning
 from .cells import Cell
+from .convergence import convergence_runs
 from .held_out import held_out_cells
 from .scales import Scale, in_order
 
@@ -109,3 +110,8 @@ class StudyPlan:
     def held_out(self) -> list[Cell]:
         """The held-out part's runs and their checks (:func:`~.held_out.held_out_cells`)."""
         return held_out_cells(self.scale, self.tasks, self.selection)
+
+    @cached_property
+    def convergence(self) -> dict[int, list[Cell]]:
+        """factor -> the convergence part's runs at that step (:func:`~.convergence.convergence_runs`)."""
+        return convergence_runs(self.scale, self.tasks, self.selection)

@@ -93,6 +93,9 @@ class ManipulationConfig:
       n_envs, env_seed: the environments (drawn once from the seed).
       torque_scale: torques are uniform in ``+-torque_scale M |g|``.
       torque_every: steps per piecewise-constant torque segment.
+      refinement: how many times smaller than the paper's this configuration's time step is
+        (:meth:`refined` sets it): the actuation keyframes and the first torque step sit at
+        ``refinement`` times the step they take at the coarse step, the same instants.
       clearance: tip clearance above the ground (Manipulation_216; a design
         parameter of Manipulation_320).
       kappa_max: the curvature range is ``[-kappa_max, kappa_max]``; None: the
@@ -118,11 +121,15 @@ class ManipulationConfig:
     loss_sub_batch: int = 10
     diverged_loss: float = 100.0
     batch_multiple: int = 1
+    refinement: int = 1
     physics: pbd.Config = field(default_factory=pbd.Config)
 
     def __post_init__(self):
         if self.steps < 4 or self.n_envs < 1:
             raise ValueError(f"steps must be >= 4 and n_envs >= 1; got steps={self.steps}, n_envs={self.n_envs}")
+        if self.refinement < 1 or (self.steps - 1) % self.refinement:
+            raise ValueError(f"refinement must be >= 1 and divide steps - 1 (a refined step count is (T - 1) k + 1); "
+                             f"got steps={self.steps}, refinement={self.refinement}")
         for k in ("vg_sub_batch", "loss_sub_batch"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{k} must be >= 0 (0: one batch), got {getattr(self, k)}")
@@ -130,6 +137,20 @@ class ManipulationConfig:
             raise ValueError(
                 f"wall must be >= {5.85 + 0.55 + self.physics.radius:.2f}: the box lets a finger reach |x| = 6.4"
             )
+
+    @property
+    def half(self) -> int:
+        """The step of the first torque (half the coarse horizon, ``refinement`` steps per coarse one)."""
+        return ((self.steps - 1) // self.refinement + 1) // 2 * self.refinement
+
+    def refined(self, factor: int) -> dict:
+        """The overrides that simulate the same task over the same span of time with a ``factor``
+        times smaller time step: ``dt / factor``, ``(steps - 1) factor + 1`` positions,
+        ``damping ** (1 / factor)`` per step (the same damping per second), a torque segment
+        ``factor`` times as many steps long and the keyframes at the same instants."""
+        return {"steps": (self.steps - 1) * factor + 1, "dt": self.physics.dt / factor,
+                "damping": self.physics.damping ** (1.0 / factor), "torque_every": self.torque_every * factor,
+                "refinement": self.refinement * factor}
 
 
 @dataclass(frozen=True)
@@ -185,9 +206,9 @@ class ManipulationTask(Task):
         self.space = self._space()
         self.model = pbd.Model(
             ladder=self.ladder,
-            keyframe_steps=np.array([(k + 1) * (cfg.steps // 2) / self.K for k in range(self.K)]),
+            keyframe_steps=np.array([(k + 1) * cfg.half / self.K for k in range(self.K)]),
             upper=self.ladder.nb // 2,
-            torque_start=cfg.steps // 2,
+            torque_start=cfg.half,
             torque_every=cfg.torque_every,
             contact_from=self.contact_from(),
         )

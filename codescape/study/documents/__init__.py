@@ -16,6 +16,7 @@ from ..results import Results, load
 from ..scales import PARTS, from_record, sections
 from ..summary import References, committed, summarise
 from . import benchmark as bm
+from . import convergence as cg
 from . import held_out as ho
 from . import landscape as ls
 from . import overview as ov
@@ -39,6 +40,7 @@ SECTIONS = {
     "designs": (bm.benchmark, pt.designs),
     "stability": (),
     "held-out": (ho.held_out,),
+    "convergence": (cg.convergence,),
 }
 assert tuple(SECTIONS) == PARTS, "every part of scales.PARTS has its report sections, in its order"
 

@@ -5,7 +5,8 @@
 margins, grid edges and extensions (:mod:`.benchmark`), the time-step check (:mod:`.timestep`),
 sample efficiency, exploration, the ablation and the best designs (:mod:`.parts`), the landscape
 and the open choices (:mod:`.landscape`), the spread of every reported loss (:mod:`.stability`),
-each algorithm on the held-out seeds (:mod:`.held_out`), and what the study cost and ran on
+each algorithm on the held-out seeds (:mod:`.held_out`), the candidate time steps' verdicts
+(:mod:`.convergence`), and what the study cost and ran on
 (:mod:`.provenance`).
 The result is a plain dict, as JSON stores it: ``summary.json`` is its serialisation, and the
 documents (:mod:`codescape.study.documents`) are rendered from it. The definitions of the
@@ -18,6 +19,7 @@ from ...runs import normalise
 from ..results import Results
 from ..scales import PARTS, sections
 from . import benchmark as bm
+from . import convergence as cg
 from . import held_out as ho
 from . import landscape as ls
 from . import parts as pt
@@ -52,6 +54,7 @@ SECTIONS = {
     "designs": (_benchmark, lambda ctx, out: pt.designs(ctx)),
     "stability": (lambda ctx, out: sb.stability(ctx, out),),
     "held-out": (lambda ctx, out: ho.held_out(ctx),),
+    "convergence": (lambda ctx, out: cg.convergence(ctx),),
 }
 assert tuple(SECTIONS) == PARTS, "every part of scales.PARTS has its summary sections, in its order"
 

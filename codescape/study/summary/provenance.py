@@ -45,7 +45,8 @@ def deviations(sc: Scale, tasks) -> dict:
 
 #: the compute table's groups of cells
 MINUTE_GROUPS = ("runs (benchmark, ablation, readings)", "landscape", "time-step check, efficiency and bounds",
-                 "L_init and renderings", "stability", "held-out runs and their checks")
+                 "L_init and renderings", "stability", "held-out runs and their checks",
+                 "convergence runs and their checks")
 
 
 def minutes(ctx: Context) -> dict:
@@ -58,11 +59,15 @@ def minutes(ctx: Context) -> dict:
     own = {c.id for c in ctx.study.held_out}  # the held-out part's own cells, where the study plans the part
     held = [c for c in ctx.plan.get("held-out", ()) if c.id in own]
     held_ids = {c.id for c in held}
-    s2 = [c for c in ctx.study.stage2() if c.id not in held_ids]
+    # the convergence part's own cells: not the benchmark's runs, nor the other parts' checks of them
+    shared = {c.id for c in runs + ctx.study.timestep() + ctx.study.stability()}
+    conv = [c for c in ctx.plan.get("convergence", ()) if c.kind != "init" and c.id not in shared | held_ids]
+    conv_ids = {c.id for c in conv}
+    s2 = [c for c in ctx.study.stage2() if c.id not in held_ids | conv_ids]
     groups = dict(zip(MINUTE_GROUPS, (
         runs, [c for c in s1 if c.kind == "landscape"], [c for c in s2 if c.kind != "stability"],
         [c for c in s1 if c.kind == "init"] + ctx.study.stage3(),
-        [c for c in s2 if c.kind == "stability"], held)))
+        [c for c in s2 if c.kind == "stability"], held, conv)))
     out = {t: {g: sum(r.seconds for r in ctx.of(cs) if r.task == t) / 60 for g, cs in groups.items()} for t in tasks}
     return {"minutes": out}
 
