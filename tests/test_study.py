@@ -438,11 +438,11 @@ def test_smoke_study_writes_every_figure_table_and_the_report(smoke_study):
     nxt = max((a for a in imps if a in ("sgd", "adam", "cma-es", "ga")), key=imps.get)
     assert m["next"] == nxt and m["margin"] == pytest.approx((imps["gc-pfo"] - imps[nxt]) / abs(imps[nxt]))
     assert all(d["best"] or d["holds"] for d in s["designs"])
-    # the convergence part: every algorithm searching at dt and dt / 2 on the checked task, judged four times finer
+    # the convergence part (smoke: dt alone, the benchmark's own runs) on the checked task, judged four times finer
     cv = s["convergence"]
-    assert set(cv) == {"locomotion_84"} and set(cv["locomotion_84"]["factors"]) == {"1", "2"}
+    assert set(cv) == {"locomotion_84"} and set(cv["locomotion_84"]["factors"]) == {"1"}
     assert all(len(r["designs"]) == r["planned"] == len(ho["locomotion_84"]) for r in cv["locomotion_84"]["factors"].values())
-    assert cv["locomotion_84"]["converged"]["factor"] in (1, 2)
+    assert cv["locomotion_84"]["converged"]["factor"] == 1
     # what the numbers rest on: the commit, the caveats, intervals, the grid's extensions
     assert "Report written at codescape commit" in md and "Caveats: the smoke scale" in md
     assert md.count("95% CI") >= 3 * 3 * len(s["benchmark"]) and set(s["patterns"]["locomotion_84"]["raw"]["verdict"]) == {"1", "2", "3"}

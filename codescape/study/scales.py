@@ -228,7 +228,7 @@ SMOKE = Scale(
     timestep_factors=(2,),
     timestep_tasks=("locomotion_84",),  # the check's code on one task: a refined manipulation program costs a compile
     held_out_seeds=(100,),
-    convergence_factors=(1, 2),
+    convergence_factors=(1,),  # the part's cells on the benchmark's own runs: no refined programs to compile
 )
 
 #: the paper's protocol at the paper's sizes on the two locomotion tasks (the study that runs on
