@@ -130,8 +130,9 @@ def finer_cell(run: Cell) -> Cell:
 
 def convergence_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     """The runs of :func:`convergence_runs` and the checks of their best designs: the loss
-    :data:`FINER` times finer (:func:`finer_cell`) and the stability spread. A check reads its
-    run's ``best.npz``, so it starts once the run has finished."""
-    runs = [c for cs in convergence_runs(scale, tasks, sel).values() for c in cs]
-    return runs + [finer_cell(c) for c in runs] + [spread_cell(scale, c) for c in runs]
+    :data:`FINER` times finer (:func:`finer_cell`) and the stability spread, each run followed by
+    its checks. A check reads its run's ``best.npz``, so it starts once the run has finished."""
+    # each run's checks right after it, so that a study stopped part-way has whole designs to judge
+    return [c for cs in convergence_runs(scale, tasks, sel).values() for run in cs
+            for c in (run, finer_cell(run), spread_cell(scale, run))]
 
