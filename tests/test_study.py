@@ -201,6 +201,31 @@ def test_killed_study_resumes_without_redoing_finished_cells(tmp_path):
         run_study("laptop", tmp_path / "b", only=only, progress=False)
 
 
+def test_a_terminated_study_stops_as_on_ctrl_c_and_says_so(tmp_path, capsys):
+    """SIGTERM (``kill``, a scheduler; a background job ignores Ctrl-C) stops the driver as Ctrl-C
+    does: ``failed.json`` written, what is kept said on stderr, the same command resuming."""
+    import os
+    import signal
+
+    from codescape.study.runner import InProcess
+
+    class Killed(InProcess):  # SIGTERM to this process as the first cell starts
+        def run(self, root, cells, on_start=None):
+            def start(c):
+                if on_start is not None:
+                    on_start(c)
+                os.kill(os.getpid(), signal.SIGTERM)
+            yield from super().run(root, cells, on_start=start)
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+        run_study(TINY, tmp_path, only=["locomotion_84", "benchmark"], progress=False, executor=Killed())
+    assert signal.getsignal(signal.SIGTERM) is before  # the old handler is back
+    err = capsys.readouterr().err
+    assert (tmp_path / "failed.json").exists() and "(interrupted: terminated (SIGTERM))" in err
+    assert "the same command resumes" in err
+
+
 def test_a_resumed_cell_counts_the_search_time_spent_before_its_interruption(tmp_path):
     from codescape.study.cells import Cell, cell_seconds, execute
 

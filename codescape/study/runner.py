@@ -13,7 +13,10 @@ default, :class:`InProcess`, runs them one after another in this process.
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -223,18 +226,39 @@ def run_study(scale="smoke", out="study", only=None, executor=None, progress: bo
     done = OnDisk(root)
     failed = {k: v for k, v in failed.items() if k not in done}  # a failure since rerun (or imported) is history
     try:
-        return _stages(root, sc, parts, tasks, stage, done, failed, results)
+        with terminate_as_interrupt():
+            return _stages(root, sc, parts, tasks, stage, done, failed, results)
     except BaseException as e:  # the driver cannot go on: what it knows is written first
         cio.save_json(root / "failed.json", failed)
         _stopped(root, at[0], e, len(done), len(failed))
         raise
 
 
+@contextlib.contextmanager
+def terminate_as_interrupt():
+    """SIGTERM (a scheduler's or ``kill``'s stop; a background job ignores Ctrl-C) raises
+    ``KeyboardInterrupt`` inside the block, so that the study stops as it does on Ctrl-C: what it
+    knows written, the same command resuming. Only in the main thread; the old handler comes back."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt("terminated (SIGTERM)")
+
+    old = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def _stopped(root: Path, at: str, e: BaseException, n_done: int, n_failed: int) -> None:
     """The study stopped in ``at``: on stderr, what is kept and, unless it was interrupted, why (traceback)."""
     import traceback
 
-    why = "interrupted" if isinstance(e, KeyboardInterrupt) else f"{type(e).__name__}: {e}"
+    why = (f"interrupted: {e}" if str(e) else "interrupted") if isinstance(e, KeyboardInterrupt) \
+        else f"{type(e).__name__}: {e}"
     sys.stderr.write(f"[study] stopped in {at} ({why}); {n_done} finished cells are kept in {root / 'cells'} and "
                      f"{n_failed} failed ones in {root / 'failed.json'}; the same command resumes\n")
     if not isinstance(e, KeyboardInterrupt):
