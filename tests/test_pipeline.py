@@ -165,19 +165,28 @@ def test_the_summary_of_hand_made_results_has_the_numbers_worked_out_by_hand(han
 HELD = {"gc-pfo": [-0.9, -0.1, -0.2], "ga": [-0.3, -0.25, 0.0]}
 
 
+def _loss_of(c: Cell) -> float:
+    """The hand-made confirmed best of a benchmark cell's setting (:data:`LOSSES`)."""
+    return LOSSES[(c.algo, c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None)]
+
+
+def _benchmark_on_t(root: Path, sc, parts):
+    """A study of ``parts`` on task ``T`` whose ``L_init`` and benchmark have finished (:data:`LOSSES`)."""
+    cio.save_json(root / "study.json", {"scale": sc.record(), "versions": {}, "executor": "in-process", "pack": 0,
+                                        "only": {"parts": list(parts), "tasks": [T]}})
+    for c in pl.init_cells(sc, [T]):
+        _finish(root, c, {"L_init": L_INIT, "losses": [L_INIT], "nominal_loss": -0.1})
+    for c in pl.benchmark_cells(sc, T):
+        _finish(root, c, _run_result(_loss_of(c)))
+
+
 def test_the_held_out_part_reads_each_selection_on_seeds_it_never_saw(tmp_path):
     """Each algorithm's selected setting on the held-out seeds: its losses in seed order, their mean
     (GC-PFO's -0.4 is the lowest) and median (GA's -0.25 is the lowest: one seed of GC-PFO's carries
     its mean), the selection's mean beside them, the designs whose spread is marked."""
     root, parts = tmp_path / "held", ("benchmark", "held-out")
     sc = dataclasses.replace(SC, held_out_seeds=(100, 101, 102))
-    cio.save_json(root / "study.json", {"scale": sc.record(), "versions": {}, "executor": "in-process", "pack": 0,
-                                        "only": {"parts": list(parts), "tasks": [T]}})
-    for c in pl.init_cells(sc, [T]):
-        _finish(root, c, {"L_init": L_INIT, "losses": [L_INIT], "nominal_loss": -0.1})
-    for c in pl.benchmark_cells(sc, T):
-        v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None
-        _finish(root, c, _run_result(LOSSES[(c.algo, v)]))
+    _benchmark_on_t(root, sc, parts)
     held = StudyPlan(sc, parts, [T], load_results(root)).held_out
     runs = {c.best: c for c in held if c.kind == "optimize"}
     assert {c.seed for c in runs.values()} == {100, 101, 102} and not {c.seed for c in runs.values()} & set(sc.seeds)
@@ -289,20 +298,14 @@ def test_the_convergence_part_judges_each_candidate_step_on_the_designs_found_at
 
     root, parts = tmp_path / "conv", ("benchmark", "convergence")
     sc = dataclasses.replace(SC, timestep_factors=(2,), convergence_factors=(1, 2))
-    cio.save_json(root / "study.json", {"scale": sc.record(), "versions": {}, "executor": "in-process", "pack": 0,
-                                        "only": {"parts": list(parts), "tasks": [T]}})
-    for c in pl.init_cells(sc, [T]):
-        _finish(root, c, {"L_init": L_INIT, "losses": [L_INIT], "nominal_loss": -0.1})
-    for c in pl.benchmark_cells(sc, T):
-        v = c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None
-        _finish(root, c, _run_result(LOSSES[(c.algo, v)]))
+    _benchmark_on_t(root, sc, parts)
     runs = StudyPlan(sc, parts, [T], load_results(root)).convergence
     assert set(runs) == {1, 2} and len(runs[1]) == len(runs[2]) == 7 * 3  # every algorithm, every seed
     assert all(c.id in load_results(root) for c in runs[1])  # the benchmark's own runs
     assert all(c.task_config["steps"] == 99 and c.extra == {"refined": 2} for c in runs[2])
     for k, cs in runs.items():
         for c in cs:
-            L = LOSSES[(c.algo, c.hparams.get("learning_rate", c.hparams.get("sigma")) if pl.tuned_of(c.algo) else None)]
+            L = _loss_of(c)
             if k == 2:
                 _finish(root, c, _run_result(L))
             move = (0.3 if c.algo == "gc-pfo" else 0.01) if k == 1 else (0.2 if (c.algo, c.seed) == ("cma-es", 0) else 0.015)
