@@ -324,3 +324,15 @@ def test_the_convergence_part_judges_each_candidate_step_on_the_designs_found_at
     assert "## A converged time step (codescape, not the paper's)" in md
     assert "| dt | 21 of 21 | 1.0% | 18 of 21 | GC-PFO seed 0, GC-PFO seed 1, GC-PFO seed 2 | no |" in md
     assert "| dt / 2 | 21 of 21 | 1.5% | 20 of 21 | — | yes |" in md and "Converged step: dt / 2" in md
+
+
+def test_the_converged_step_is_named_once_the_steps_it_rests_on_are_measured():
+    from codescape.study.summary.convergence import _converged
+
+    holds, fails = {"holds": True, "within": 3, "designs": 3}, {"holds": False, "within": 1, "designs": 3}
+    row = lambda v, n=3: {"designs": [{}] * n, "planned": 3, "verdict": v}  # noqa: E731
+    assert _converged({"1": row(holds), "2": {"designs": [], "planned": 3}}) == {"factor": 1, "holds": True}
+    assert _converged({"1": row(fails), "2": row(holds, 2)}) is None  # dt / 2 not measured in full
+    assert _converged({"1": row(fails), "2": row(holds), "4": {"designs": [], "planned": 3}}) == {"factor": 2,
+                                                                                                "holds": True}
+    assert _converged({"1": row(fails), "2": row({**fails, "within": 2})}) == {"factor": 2, "holds": False}

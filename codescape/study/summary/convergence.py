@@ -27,8 +27,7 @@ def convergence(ctx: Context) -> dict:
     per candidate factor ``k`` the designs measured (algorithm, seed, cell, loss ``found`` at
     ``dt / k``, loss ``finer`` at ``dt / 4k``, ``chaotic``), how many were planned, and the rule's
     verdict on them (:func:`~..convergence.step_verdict`); ``converged``: the task's converged step
-    (:func:`~..convergence.converged_step`) once every planned design of every factor is measured,
-    else None. ``convergence_finer``: the factor of the re-evaluation."""
+    (:func:`~..convergence.converged_step`) once the designs it rests on are measured, else None. ``convergence_finer``: the factor of the re-evaluation."""
     out: dict = {}
     for k, runs in ctx.study.convergence.items():
         for t in dict.fromkeys(c.task for c in runs):
@@ -39,8 +38,19 @@ def convergence(ctx: Context) -> dict:
                 row["verdict"] = cv.step_verdict([d["found"] for d in designs], [d["finer"] for d in designs],
                                                  [d["chaotic"] for d in designs])
             out.setdefault(t, {"factors": {}})["factors"][str(k)] = row
-    for t, got in out.items():
-        rows = got["factors"]
-        done = all(r["designs"] and len(r["designs"]) == r["planned"] for r in rows.values())
-        got["converged"] = cv.converged_step({int(k): r["verdict"] for k, r in rows.items()}) if done else None
+    for got in out.values():
+        got["converged"] = _converged(got["factors"])
     return {"convergence": out, "convergence_finer": cv.FINER} if out else {}
+
+
+def _converged(rows: dict) -> dict | None:
+    """The converged step once the rule can name it: the smallest factor whose step holds, every
+    smaller one measured in full and failing; or, every factor measured and none holding, the
+    rule's choice among them. None while a step it depends on is still being measured."""
+    for k in sorted(rows, key=int):
+        r = rows[k]
+        if not r["designs"] or len(r["designs"]) < r["planned"]:
+            return None
+        if r["verdict"]["holds"]:
+            return {"factor": int(k), "holds": True}
+    return cv.converged_step({int(k): r["verdict"] for k, r in rows.items()})
