@@ -9,7 +9,9 @@ scale (value-and-gradient and loss only), on all host devices of this machine, b
 ``--batch`` (default: 250 for locomotion, 50 for manipulation, whose batch-500 program
 costs minutes to run once). Counts are exact: every optimisation cell's budget, every
 landscape cell's regions x samples (gradients) plus its PFO trajectory (losses); the
-sample-efficiency runs are counted at their full M x B. Prints CPU-hours on this
+sample-efficiency runs are counted at their full M x B; the held-out part's runs at B and the
+convergence part's at B times their refinement (a run at dt / k takes k times the steps); the
+checks of designs (one evaluation each, a few hundred) are left out. Prints CPU-hours on this
 machine and the wall time on N such machines (the cells are independent).
 """
 
@@ -64,6 +66,18 @@ def counts(sc):
             n = len(sc.efficiency_seeds) * sc.efficiency_factor * sc.budget[t]
             a, b = out[t].get("efficiency", (0, 0))
             out[t]["efficiency"] = (a + n, b) if optim.make(algo).uses_grad else (a, b + n)
+    # held-out and convergence: every algorithm of the study at one setting (its budget does not
+    # depend on which); a run searching at dt / k costs k runs at dt (k times the steps)
+    conv_seeds = sc.convergence_seeds if sc.convergence_seeds is not None else sc.seeds
+    for t in tks:
+        for algo in pl.algorithms(sc):
+            grad = optim.make(algo).uses_grad
+            for part, n in (("held-out", len(sc.held_out_seeds) * sc.budget[t]),
+                            ("convergence", sum(int(k) for k in sc.convergence_factors if k != 1) * len(conv_seeds)
+                             * ((sc.convergence_budget or {}).get(t) or sc.budget[t]) if t in sc.timestep_checked()
+                             else 0)):
+                a, b = out[t].get(part, (0, 0))
+                out[t][part] = (a + n, b) if grad else (a, b + n)
     return out
 
 
