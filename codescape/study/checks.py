@@ -6,7 +6,7 @@ from __future__ import annotations
 from .cells import Cell
 from .scales import Scale
 
-__all__ = ["spread_cell", "timestep_cell"]
+__all__ = ["spread_cell", "timestep_cell", "refined_cell"]
 
 
 def spread_cell(scale: Scale, run: Cell) -> Cell:
@@ -17,6 +17,10 @@ def spread_cell(scale: Scale, run: Cell) -> Cell:
 
 def timestep_cell(scale: Scale, run: Cell) -> Cell:
     """``run``'s best design at each of ``scale.timestep_factors`` times smaller time steps."""
-    factors = [int(f) for f in scale.timestep_factors]
+    return refined_cell(run, scale.timestep_factors)
+
+
+def refined_cell(run: Cell, factors) -> Cell:
+    """``run``'s best design at each of ``factors`` times smaller time steps than its run's."""
     return Cell("timestep", run.task, dict(run.task_config), seed=int(run.seed),
-                extra={"design": run.best, "factors": factors})
+                extra={"design": run.best, "factors": [int(f) for f in factors]})

@@ -34,7 +34,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .cells import Cell
-from .checks import spread_cell
+from .checks import refined_cell, spread_cell
 from .scales import Scale
 from .tuning import Selection, algorithms
 
@@ -105,17 +105,19 @@ def convergence_runs(scale: Scale, tasks, sel: Selection) -> dict[int, list[Cell
     """factor -> every algorithm of the study at its selected setting on each task of the time-step
     check, searching at ``dt / factor`` (``Scale.convergence_seeds``, ``convergence_budget``)."""
     seeds = scale.convergence_seeds if scale.convergence_seeds is not None else scale.seeds
+    checked = scale.timestep_checked()
     out = {}
     for k in scale.convergence_factors:
         cells = []
-        for t in (t for t in tasks if t in scale.timestep_checked()):
+        for t in (t for t in tasks if t in checked):
             budget = (scale.convergence_budget or {}).get(t) or scale.budget[t]
             # the benchmark's own runs at factor 1 (those of the exploration task keep their designs)
             own = k == 1 and budget == scale.budget[t] and t == scale.exploration_task
+            config = _config(scale, t, k)
             for algo in algorithms(scale):
                 best = sel.get(t, algo)
                 if best is not None:
-                    cells += [Cell("optimize", t, _config(scale, t, k), algo, dict(best["hparams"]), int(s), int(budget),
+                    cells += [Cell("optimize", t, dict(config), algo, dict(best["hparams"]), int(s), int(budget),
                                    best["population"], keep=scale.exploration_keep if own else 0,
                                    extra={"refined": int(k)} if k != 1 else {}) for s in seeds]
         out[int(k)] = cells
@@ -124,8 +126,7 @@ def convergence_runs(scale: Scale, tasks, sel: Selection) -> dict[int, list[Cell
 
 def finer_cell(run: Cell) -> Cell:
     """``run``'s best design :data:`FINER` times finer than the step it was found at."""
-    return Cell("timestep", run.task, dict(run.task_config), seed=int(run.seed),
-                extra={"design": run.best, "factors": [FINER]})
+    return refined_cell(run, [FINER])
 
 
 def convergence_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:

@@ -36,5 +36,6 @@ def held_out_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     finished (:class:`~.schedule.Waits`)."""
     runs = held_out_runs(scale, tasks, sel)
     checks = [spread_cell(scale, c) for c in runs]
-    checks += [timestep_cell(scale, c) for c in runs if c.task in scale.timestep_checked()]
+    checked = scale.timestep_checked()
+    checks += [timestep_cell(scale, c) for c in runs if c.task in checked]
     return runs + checks

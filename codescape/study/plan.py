@@ -210,7 +210,8 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     each time step."""
     out = []
     factors = [int(f) for f in scale.timestep_factors]
-    for t in (t for t in tasks if t in scale.timestep_checked()):
+    checked = scale.timestep_checked()
+    for t in (t for t in tasks if t in checked):
         out.append(Cell("timestep", t, dict(scale.tasks[t]), extra={"init": scale.init_designs, "factors": factors}))
         out += [timestep_cell(scale, src) for src in selected_cells(scale, [t], sel)]
     return out
@@ -259,6 +260,7 @@ def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mappin
     # the spread a design must hold to, where the plan measures it (the stability part measures every
     # reported design; the held-out part its own runs' designs only)
     measured = {c.extra["design"]: c.id for c in stage2(scale, parts, tasks, sel) if c.kind == "stability"}
+    stepped = scale.timestep_checked()
     for t in tasks:
         checked = {c.extra["design"]: finished[c.id].result["losses"] for c in timestep_cells(scale, [t], sel)
                    if "design" in c.extra and c.id in finished}
@@ -268,7 +270,7 @@ def holding_designs(scale: Scale, parts, tasks, sel: Selection, finished: Mappin
             if c.id not in finished:
                 continue
             L = finished[c.id].best_loss
-            if t in scale.timestep_checked():
+            if t in stepped:
                 f = checked.get(path)
                 if f is None or not abs(f[str(int(scale.timestep_factors[-1]))] - L) <= HOLDS * abs(L):
                     continue

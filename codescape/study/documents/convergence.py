@@ -14,7 +14,7 @@ def _step(k: str) -> str:
     return "dt" if k == "1" else f"dt / {k}"
 
 
-def _verdict_row(k: str, row: dict, finer: int) -> list:
+def _verdict_row(k: str, row: dict) -> list:
     v = row.get("verdict")
     if v is None:
         return [_step(k), f"0 of {row['planned']}", "—", "—", "—", "—"]
@@ -50,7 +50,7 @@ def convergence(doc: Doc, s: dict, sc: Scale, figs: dict):
     for t, g in got.items():
         doc.h(3, t)
         doc.table(["step searched at", "designs measured", "median change", "within 2%",
-                   "beyond 10% and not chaotic", "holds"], [_verdict_row(k, r, finer) for k, r in g["factors"].items()])
+                   "beyond 10% and not chaotic", "holds"], [_verdict_row(k, r) for k, r in g["factors"].items()])
         c = g["converged"]
         if c is None:
             doc.p("Not every planned design has been measured yet: no verdict.")

@@ -47,10 +47,12 @@ def _converged(rows: dict) -> dict | None:
     """The converged step once the rule can name it: the smallest factor whose step holds, every
     smaller one measured in full and failing; or, every factor measured and none holding, the
     rule's choice among them. None while a step it depends on is still being measured."""
+    measured = {}
     for k in sorted(rows, key=int):
         r = rows[k]
         if not r["designs"] or len(r["designs"]) < r["planned"]:
             return None
+        measured[int(k)] = r["verdict"]
         if r["verdict"]["holds"]:
-            return {"factor": int(k), "holds": True}
-    return cv.converged_step({int(k): r["verdict"] for k, r in rows.items()})
+            break
+    return cv.converged_step(measured)
