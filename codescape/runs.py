@@ -30,8 +30,9 @@ from . import io as cio
 
 __all__ = ["RunDir", "record_differences", "normalise"]
 
-#: record keys that may differ between a run and its resumption
-IGNORED = ("versions",)
+#: record keys that may differ between a run and its resumption (``time_step`` is read off the
+#: task's configuration, which is compared; older code did not write it)
+IGNORED = ("versions", "time_step")
 
 
 def normalise(obj):

@@ -54,6 +54,7 @@ class RunPlan:
         return {
             "task": self.task.name,
             "task_config": to_dict(self.task.config),
+            "time_step": self.task.time_step,  # the step its designs are searched and confirmed at
             "algorithm": base.name,
             "hyperparameters": {f.name: getattr(base, f.name) for f in dataclasses.fields(base)},
             "seed": self.seed,

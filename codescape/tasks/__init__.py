@@ -1,7 +1,8 @@
 """Co-design tasks: design spaces, the task interface, the registry, the four paper tasks."""
 
-from .base import (Task, TaskInfo, config_class, config_keys, confirm, custom, from_record, make, names, refinable, refined,
-                   register)
+from .base import Task, TaskInfo, confirm, custom
+from .fidelity import CONVERGED, FIDELITIES, Converged
+from .registry import config_class, config_keys, from_record, make, names, refinable, refined, register
 from .locomotion import LocomotionConfig, LocomotionRollout, LocomotionTask, lattice_robot, locomotion_design_space
 from .manipulation import ManipulationConfig, ManipulationRollout, ManipulationTask
 from .space import DesignSpace
@@ -23,6 +24,9 @@ __all__ = [
     "config_class",
     "refined",
     "refinable",
+    "FIDELITIES",
+    "CONVERGED",
+    "Converged",
     "LocomotionConfig",
     "LocomotionTask",
     "LocomotionRollout",

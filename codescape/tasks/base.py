@@ -18,12 +18,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import config as ccfg
 from ..devices import BatchedFn
 from .space import DesignSpace
 
-__all__ = ["Task", "TaskInfo", "confirm", "custom", "register", "make", "from_record", "names", "config_keys", "config_class",
-           "refined", "refinable"]
+__all__ = ["Task", "TaskInfo", "confirm", "custom"]
 
 
 @dataclass(frozen=True)
@@ -123,6 +121,12 @@ class Task:
     @property
     def dim(self) -> int:
         return self.space.dim
+
+    @property
+    def time_step(self) -> float | None:
+        """The simulation's time step (``config.physics.dt``), None for a task without one."""
+        dt = getattr(getattr(self.config, "physics", None), "dt", None)
+        return None if dt is None else float(dt)
 
     def loss(self, x):
         """Scalar loss of one design ``x`` of shape ``(dim,)`` in the box.
@@ -287,85 +291,6 @@ def custom(loss: Callable, space: DesignSpace, name: str = "custom", worst_loss=
       ValueError: for ``units`` other than ``"box"`` or ``"physical"``.
     """
     return CustomTask(loss, space, name=name, worst_loss=worst_loss, info=info, units=units)
-
-
-# ------------------------------------------------------------------ registry
-_REGISTRY: dict[str, tuple[Callable[..., Task], type]] = {}
-
-
-def register(name: str, factory: Callable[..., Task], config_cls: type):
-    """Register ``factory(config) -> Task`` under ``name``; ``config_cls`` is a frozen dataclass."""
-    _REGISTRY[name] = (factory, config_cls)
-
-
-def names() -> list[str]:
-    """Registered task names."""
-    return sorted(_REGISTRY)
-
-
-def config_class(name: str) -> type:
-    """The configuration dataclass of task ``name``."""
-    return _get(name)[1]
-
-
-def config_keys(name: str) -> list[str]:
-    """The flat configuration keys ``make(name, ...)`` accepts."""
-    return ccfg.flat_keys(config_class(name))
-
-
-def _get(name: str):
-    key = str(name).lower()
-    if key not in _REGISTRY:
-        raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(names())}")
-    return _REGISTRY[key]
-
-
-def make(name: str, **config) -> Task:
-    """Build a registered task, overriding configuration keys (e.g. ``steps=200``).
-
-    Keys are flat (``dt=0.002``) and routed to the configuration that owns them
-    (the task's or its engine's, see :mod:`codescape.config`), or dotted
-    (``physics.dt=0.002``).
-
-    Raises:
-      ValueError: for an unknown task or an unknown or ambiguous key (the
-        message lists the valid ones).
-    """
-    factory, cls = _get(name)
-    return factory(ccfg.build(cls, config, what=f"task {name!r}"))
-
-
-def refinable() -> list[str]:
-    """The registered tasks that :func:`refined` can refine (their configuration has ``refined``)."""
-    return [n for n in names() if callable(getattr(config_class(n), "refined", None))]
-
-
-def refined(name: str, factor: int, **config) -> dict:
-    """The configuration overrides of task ``name`` (configured by ``config``) at a ``factor``
-    times smaller time step over the same span of time, for ``make(name, **refined(...))``.
-
-    A check of the discretisation, not a new task: a design whose loss moves much between
-    ``factor`` 1, 2 and 4 exploits the time step. The configuration's ``refined(factor)``
-    says what changes (locomotion: ``dt``, ``steps`` and the per-step ``damping``).
-
-    Raises:
-      ValueError: for a task without a refinement (the message names those with one) or a
-        factor that is not a whole number >= 1.
-    """
-    cls = config_class(name)
-    if not callable(getattr(cls, "refined", None)):
-        raise ValueError(f"task {name!r} has no time-step refinement; tasks with one: {', '.join(refinable())}")
-    if isinstance(factor, bool) or int(factor) != factor or factor < 1:
-        raise ValueError(f"the refinement factor must be a whole number >= 1, got {factor!r}")
-    new = ccfg.build(cls, config, what=f"task {name!r}").refined(int(factor))
-    kept = {k: v for k, v in config.items() if k.rsplit(".", 1)[-1] not in new}
-    return {**kept, **new}
-
-
-def from_record(name: str, config: dict | None) -> Task:
-    """Rebuild task ``name`` from the configuration a run recorded (``to_dict`` of its config)."""
-    factory, cls = _get(name)
-    return factory(ccfg.from_dict(cls, config))
 
 
 def _sub_batched(fn, X, sb: int):

@@ -38,7 +38,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..physics import mass_spring as ms
-from .base import Task, TaskInfo, register
+from .base import Task, TaskInfo
+from .registry import register
 from .space import DesignSpace, clip_to_box
 
 __all__ = [

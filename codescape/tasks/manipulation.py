@@ -57,7 +57,8 @@ import numpy as np
 
 from ..physics import ladder
 from ..physics import pbd
-from .base import Task, TaskInfo, register
+from .base import Task, TaskInfo
+from .registry import register
 from .space import DesignSpace, clip_to_box
 
 __all__ = ["ManipulationConfig", "ManipulationTask", "ManipulationRollout"]

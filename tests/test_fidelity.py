@@ -1,0 +1,32 @@
+"""The fidelities of a task: the paper's time step and the converged one, by name."""
+
+import pytest
+
+from codescape import tasks
+from codescape.cli.options import make_task, parse_sets
+from codescape.tasks.fidelity import CONVERGED, FIDELITIES
+
+@pytest.mark.parametrize("name", sorted(CONVERGED))
+def test_converged_is_the_measured_refinement_over_the_same_span_of_time(name):
+    paper = tasks.make(name, steps=61)
+    conv = tasks.make(name, fidelity="converged", steps=61)
+    k = CONVERGED[name].factor
+    assert conv.config == tasks.make(name, **tasks.refined(name, k, steps=61)).config
+    assert conv.config.physics.dt == pytest.approx(paper.config.physics.dt / k)
+    assert (conv.config.steps - 1) * conv.config.physics.dt == pytest.approx((paper.config.steps - 1) * paper.config.physics.dt)
+    assert tasks.make(name, fidelity="paper", steps=61).config == paper.config
+
+
+def test_the_cli_asks_for_it_with_set_and_a_wrong_name_lists_the_valid_ones():
+    task = make_task("locomotion_84", parse_sets(["fidelity=converged", "steps=101"]))
+    assert task.config.physics.dt == pytest.approx(0.004 / CONVERGED["locomotion_84"].factor)
+    with pytest.raises(ValueError, match="valid fidelities: " + ", ".join(FIDELITIES)):
+        tasks.make("locomotion_84", fidelity="fine")
+
+
+def test_a_converged_task_refines_from_its_own_step():
+    """The time-step check of a study at the converged fidelity runs a step finer again."""
+    k = CONVERGED["locomotion_84"].factor
+    finer = tasks.make("locomotion_84", **tasks.refined("locomotion_84", 2, fidelity="converged", steps=101))
+    assert finer.config.physics.dt == pytest.approx(0.004 / (2 * k))
+    assert finer.config.steps == 100 * 2 * k + 1
