@@ -15,6 +15,9 @@ CASES = {
     "manipulation_320": dict(steps=60, n_envs=2),
 }
 
+#: the tasks whose float64 case is their float64 confirmation, not a value-and-gradient batch
+CONFIRMED = ("manipulation_216", "manipulation_320")
+
 
 def designs(dim: int) -> np.ndarray:
     """16 designs (the smoke study's batch): the box centre, 14 random ones, and one with

@@ -5,10 +5,11 @@ The reference records the jax version and the machine it was made on (the CPU mo
 its SIMD extensions: XLA:CPU compiles for the host CPU). With both the same, the numbers
 must be bit-identical; with another jax or on another CPU (other compiled kernels), equal
 to float round-off over the short horizon. Every rewrite of the reference says in its
-commit what moved and by how much (``git log tests/data/golden.npz``); the last one:
-float64 locomotion uses the exact ``jnp.sin`` instead of the float32 polynomial, which
-moved its losses by up to 5e-9 and its gradients by up to 1.6e-6 of their largest entry;
-nothing else moved.
+commit what moved and by how much (``git log tests/data/golden.npz``); the last one: the
+manipulation tasks' float64 case is their float64 confirmation (``make_golden.compute``),
+within 1.6e-15 of the batch's float64 losses it replaces, and it runs without ``-m slow`` on
+both tasks; nothing else moved (written on an AMD EPYC with AVX-512, bit-identical to the
+AVX2 reference before it).
 """
 
 import jax
@@ -24,17 +25,9 @@ GOLDEN = np.load(__import__("pathlib").Path(__file__).parent / "data" / "golden.
 SAME_KERNELS = str(GOLDEN["jax_version"]) == jax.__version__ and str(GOLDEN.get("machine", "")) == machine()
 
 
-def _case(name, dtype):
-    """Manipulation_320's float64 gradient (35 s of compiling, on the engine that Manipulation_216's
-    float64 case holds fixed) runs with ``-m slow``; the manipulation cases run in the xdist group
-    of the other tests that compile their programs (``conftest.GROUPS``), one after another, so
-    that each program compiles once."""
-    if (name, dtype) == ("manipulation_320", "float64"):
-        return pytest.param(name, dtype, marks=pytest.mark.slow)
-    return grouped(name, dtype)
-
-
-PARAMS = [_case(n, d) for n in sorted(CASES) for d in ("float32", "float64")]
+# the manipulation cases run in the xdist group of the other tests that compile their programs
+# (conftest.GROUPS), one after another, so that each program compiles once
+PARAMS = [grouped(n, d) for n in sorted(CASES) for d in ("float32", "float64")]
 
 
 @pytest.mark.parametrize("name, dtype", PARAMS)
