@@ -30,3 +30,21 @@ def test_a_converged_task_refines_from_its_own_step():
     finer = tasks.make("locomotion_84", **tasks.refined("locomotion_84", 2, fidelity="converged", steps=101))
     assert finer.config.physics.dt == pytest.approx(0.004 / (2 * k))
     assert finer.config.steps == 100 * 2 * k + 1
+
+
+def test_the_converged_scale_searches_at_the_converged_step_and_checks_a_step_finer():
+    from codescape.study import plan as pl
+    from codescape.study import scale
+    from codescape.study.jobs import task_of
+
+    sc = scale("laptop-converged")
+    assert sc.algorithms == scale("laptop").algorithms + ("guided-es", "sep-cma-es", "asebo")
+    for name in sc.tasks:
+        cell = pl.benchmark_cells(sc, name)[0]
+        k = CONVERGED[name].factor
+        laptop = tasks.make(name, **scale("laptop").tasks[name])
+        task = task_of(cell)
+        assert task.time_step == pytest.approx(laptop.time_step / k)
+        assert (task.config.steps - 1) * task.time_step == pytest.approx((laptop.config.steps - 1) * laptop.time_step)
+        finer = tasks.make(name, **tasks.refined(name, sc.timestep_factors[-1], **cell.task_config))
+        assert finer.time_step == pytest.approx(laptop.time_step / (k * sc.timestep_factors[-1]))

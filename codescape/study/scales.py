@@ -249,11 +249,23 @@ PAPER_LOCOMOTION = dataclasses.replace(
     exploration_keep=4,  # 400 designs per run for the t-SNE (the paper does not say); keeps its store small
 )
 
-SCALES = {s.name: s for s in (SMOKE, LAPTOP, PAPER, PAPER_LOCOMOTION)}
+#: the laptop study at each task's converged time step (codescape.tasks.CONVERGED: the same span
+#: of time at dt / 4 on three tasks, at dt on Manipulation_320), with the laptop store's peers;
+#: its time-step check runs finer again (dt / 8 and dt / 16 where the step is dt / 4), and the
+#: convergence part, which measured that step, is not repeated
+LAPTOP_CONVERGED = dataclasses.replace(
+    LAPTOP,
+    name="laptop-converged",
+    tasks={t: {**c, "fidelity": "converged"} for t, c in LAPTOP.tasks.items()},
+    algorithms=("guided-es", "sep-cma-es", "asebo"),
+    convergence_factors=(),
+)
+
+SCALES = {s.name: s for s in (SMOKE, LAPTOP, LAPTOP_CONVERGED, PAPER, PAPER_LOCOMOTION)}
 
 
 def scale(name_or_scale) -> Scale:
-    """A scale by name (``smoke``, ``laptop``, ``paper``) or a Scale itself."""
+    """A scale by name (:data:`SCALES`: ``smoke``, ``laptop``, ``paper`` ...) or a Scale itself."""
     if isinstance(name_or_scale, Scale):
         return name_or_scale
     if name_or_scale not in SCALES:
