@@ -12,7 +12,8 @@ cores as one XLA device) and once with the batch sharded over host devices:
 ``--steps`` shrink the workload. Manipulation tasks default to batches 50 and
 500 with value-and-grad only (``--loss`` adds the loss), timed once (a batch of
 500 takes minutes). ``--draw`` picks where the designs are drawn; ``--set``
-overrides task settings (``--set skip_inactive=false``).
+overrides task settings (``--set skip_inactive=false``, ``--set fidelity=converged``);
+``--confirm`` adds the float64 confirmation's time per design.
 """
 
 from __future__ import annotations
@@ -88,7 +89,9 @@ def main():
                         "box's corners (signs of uniform draws; the manipulation tasks' contacts and "
                         "buckling act more there, so their skips of inactive projections save less)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="task configuration overrides, e.g. skip_inactive=false")
+                   help="task configuration overrides, e.g. skip_inactive=false or fidelity=converged")
+    p.add_argument("--confirm", action="store_true",
+                   help="also time the float64 confirmation of 8 designs (each alone; what a reported loss costs)")
     args = p.parse_args()
     names = args.tasks or tasks.names()
     print(f"# designs: {args.draw}; overrides: {overrides(args.set)}")
@@ -109,6 +112,13 @@ def main():
             tl = float("nan") if skip_loss else timeit(t.batch_loss, X, repeat, warm=not args.once)
             tg = timeit(t.batch_value_and_grad, X, repeat, warm=not args.once)
             print(f"{name:16s} {b:6d} {b / tl:10.1f} {b / tg:10.1f} {tg:10.3f} {peak_rss_mb():9.0f}", flush=True)
+        if args.confirm:
+            X = draw(rng, 8, t.dim, args.draw)
+            t.confirm(X)  # the compile
+            t0 = time.perf_counter()
+            t.confirm(X)
+            print(f"{name:16s} float64 confirmation: {(time.perf_counter() - t0) / 8:.3f} s per design "
+                  f"({t.config.steps} steps, dt {t.time_step:g})", flush=True)
 
 
 if __name__ == "__main__":
