@@ -1,10 +1,15 @@
 """The fidelities of a task: the paper's time step and the converged one, by name."""
 
+import json
+from pathlib import Path
+
 import pytest
 
 from codescape import tasks
 from codescape.cli.options import make_task, parse_sets
 from codescape.tasks.fidelity import CONVERGED, FIDELITIES
+
+STORE = Path(__file__).parents[1] / "docs" / "results" / "laptop"
 
 @pytest.mark.parametrize("name", sorted(CONVERGED))
 def test_converged_is_the_measured_refinement_over_the_same_span_of_time(name):
@@ -48,3 +53,12 @@ def test_the_converged_scale_searches_at_the_converged_step_and_checks_a_step_fi
         assert (task.config.steps - 1) * task.time_step == pytest.approx((laptop.config.steps - 1) * laptop.time_step)
         finer = tasks.make(name, **tasks.refined(name, sc.timestep_factors[-1], **cell.task_config))
         assert finer.time_step == pytest.approx(laptop.time_step / (k * sc.timestep_factors[-1]))
+
+
+def test_the_table_is_the_committed_laptop_store_s_verdict():
+    """Each task's converged factor and verdict are those the laptop study's convergence part
+    measured (its summary, which re-reporting the store reproduces)."""
+    got = json.loads((STORE / "summary.json").read_text())["convergence"]
+    assert set(got) == set(CONVERGED)
+    for name, row in got.items():
+        assert row["converged"] == {"factor": CONVERGED[name].factor, "holds": CONVERGED[name].holds}, name
