@@ -141,13 +141,13 @@ def test_refined_keeps_the_span_of_time_and_the_damping_per_second():
 def test_a_task_without_a_refinement_is_named_with_those_that_have_one(monkeypatch):
     import dataclasses
 
-    from codescape.tasks import base
+    from codescape.tasks import registry
 
     @dataclasses.dataclass(frozen=True)
     class Plain:
         steps: int = 10
 
-    monkeypatch.setitem(base._REGISTRY, "plain", (lambda cfg: None, Plain))
+    monkeypatch.setitem(registry._REGISTRY, "plain", (lambda cfg: None, Plain))
     assert "plain" not in tasks.refinable()
     with pytest.raises(ValueError, match="task 'plain' has no time-step refinement; tasks with one: locomotion_155, "
                                          "locomotion_84, manipulation_216, manipulation_320"):

@@ -150,7 +150,7 @@ def test_a_resumed_study_selects_over_the_grids_extensions_too(tmp_path):
 def test_only_names_the_valid_choices():
     with pytest.raises(ValueError, match="benchmark.*locomotion_84"):
         pl.parse_only(["benchmarks"], scale("smoke"))
-    with pytest.raises(ValueError, match="smoke, laptop, paper"):
+    with pytest.raises(ValueError, match="smoke, laptop, laptop-converged, paper"):
         scale("huge")
     parts, tasks = pl.parse_only(["ablation,locomotion_155"], scale("laptop"))
     assert parts == ("ablation",) and tasks == ("locomotion_155",)
