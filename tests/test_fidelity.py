@@ -62,3 +62,12 @@ def test_the_table_is_the_committed_laptop_store_s_verdict():
     assert set(got) == set(CONVERGED)
     for name, row in got.items():
         assert row["converged"] == {"factor": CONVERGED[name].factor, "holds": CONVERGED[name].holds}, name
+
+
+def test_a_run_records_the_step_its_designs_were_found_at():
+    from codescape.optim.runplan import plan_run
+
+    task = tasks.make("locomotion_84", fidelity="converged", steps=21)
+    record = plan_run(task, "cma-es", 32, 0, 16, False, 10, 100, {}).record()
+    assert record["time_step"] == pytest.approx(0.004 / CONVERGED["locomotion_84"].factor)
+    assert tasks.from_record("locomotion_84", record["task_config"]).config == task.config
