@@ -1,5 +1,6 @@
 """The fidelities of a task: the paper's time step and the converged one, by name."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -71,3 +72,22 @@ def test_a_run_records_the_step_its_designs_were_found_at():
     record = plan_run(task, "cma-es", 32, 0, 16, False, 10, 100, {}).record()
     assert record["time_step"] == pytest.approx(0.004 / CONVERGED["locomotion_84"].factor)
     assert tasks.from_record("locomotion_84", record["task_config"]).config == task.config
+
+
+def test_the_further_step_is_a_cell_of_its_own_beside_each_designs_check():
+    """dt / 8 (``timestep_further``) leaves the check's cells, and so the designs that hold, as
+    they are: one more cell per design, at the further factors only."""
+    from codescape.study import plan as pl
+    from codescape.study import scale
+
+    sc = scale("paper-locomotion")
+    sel = pl.Selection([{"task": t, "algo": a, "hparams": hp, "population": p, "seed": 0, "best_loss": -1.0}
+                        for t in sc.tasks for a, hp, p in pl.grid(sc, t)])
+    checks = [c for c in pl.timestep_cells(sc, list(sc.tasks), sel) if "design" in c.extra]
+    further = pl.further_cells(sc, list(sc.tasks), sel)
+    assert sc.timestep_further == (8,) and {tuple(c.extra["factors"]) for c in checks} == {(2, 4)}
+    assert [c.extra["design"] for c in further] == [c.extra["design"] for c in checks]
+    assert {tuple(c.extra["factors"]) for c in further} == {(8,)} and not {c.id for c in further} & {c.id for c in checks}
+    assert pl.further_cells(scale("smoke"), ["locomotion_84"], sel) == []
+    with pytest.raises(ValueError, match="repeats factors"):
+        dataclasses.replace(sc, timestep_further=(4,))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from .. import optim
 from .cells import Cell
-from .checks import spread_cell, timestep_cell
+from .checks import refined_cell, spread_cell, timestep_cell
 from .convergence import convergence_cells
 from .held_out import held_out_cells
 from .scales import PARTS, READINGS, TASKS, Scale, in_order
@@ -26,7 +26,8 @@ from .tuning import (ALGORITHMS, BASELINES, VARIANTS, Selection, algorithms, ben
                      compared, extensions, grid, population_of, run_cell, selection, tuned_of)
 
 __all__ = ["Selection", "stage1", "stage2", "stage3", "parse_only", "benchmark_tasks", "benchmark_cells",
-           "benchmark", "extensions", "grid", "selection", "best_designs", "timestep_cells", "exploration_cells",
+           "benchmark", "extensions", "grid", "selection", "best_designs", "timestep_cells", "further_cells",
+           "exploration_cells",
            "BASELINES", "VARIANTS", "ALGORITHMS", "ABLATIONS", "algorithms", "compared", "tuned_of", "stability_cells",
            "reported_cells", "selected_cells", "holding_designs", "HOLDS", "Part", "PLAN", "design_cells"]
 
@@ -217,6 +218,16 @@ def timestep_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     return out
 
 
+def further_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
+    """The time-step check's further factors (``scale.timestep_further``): every design of
+    :func:`timestep_cells` but ``L_init``'s, at those factors, one cell each beside its check."""
+    if not scale.timestep_further:
+        return []
+    checked = scale.timestep_checked()
+    return [refined_cell(src, scale.timestep_further) for t in tasks if t in checked
+            for src in selected_cells(scale, [t], sel)]
+
+
 def selected_cells(scale: Scale, tasks, sel: Selection) -> list[Cell]:
     """Each algorithm's benchmark cells at its selected setting on each task, every seed."""
     out = []
@@ -326,7 +337,8 @@ def _readings_tasks(sc: Scale, tasks) -> list:
 
 #: the study's parts as the plan runs them, in the order of :data:`~.scales.PARTS`
 PLAN = {p.name: p for p in (
-    Part("benchmark", grids=_all, stage1=init_cells, stage2=lambda sc, parts, tasks, sel: timestep_cells(sc, tasks, sel)),
+    Part("benchmark", grids=_all, stage1=init_cells,
+         stage2=lambda sc, parts, tasks, sel: timestep_cells(sc, tasks, sel) + further_cells(sc, tasks, sel)),
     Part("efficiency", grids=_all, stage1=init_cells,
          stage2=lambda sc, parts, tasks, sel: efficiency_cells(sc, tasks, sel)),
     Part("exploration", grids=lambda sc, tasks: [sc.exploration_task] if sc.exploration_task in tasks else []),

@@ -76,6 +76,9 @@ class Scale:
         algorithm's best design per seed at its selected setting re-evaluated in
         float64 with a ``factor`` times smaller time step over the same span of time
         (:func:`codescape.tasks.refined`); empty: no check.
+      timestep_further: further factors of the time-step check, in a cell of their own per design
+        beside its check (so that the check's cells, and what counts as a design whose loss holds,
+        its loss at ``timestep_factors[-1]``, stay as they are); empty: none.
       timestep_tasks: the tasks of the time-step check (None: every task of the scale with a
         refinement, :func:`codescape.tasks.refinable`).
       slice_grid: points per side of the landscape slices.
@@ -124,6 +127,7 @@ class Scale:
     render_frames: int = 120
     slice_grid: int = 25
     timestep_factors: tuple = (2, 4)
+    timestep_further: tuple = (8,)
     timestep_tasks: tuple | None = None
     algorithms: tuple = ()
     stability_k: int = 16
@@ -138,6 +142,9 @@ class Scale:
         if both:
             raise ValueError(f"scale {self.name}: held_out_seeds {tuple(self.held_out_seeds)} overlap the seeds the "
                              f"selection sees {tuple(self.seeds)} (both hold {both})")
+        if set(self.timestep_further) & set(self.timestep_factors):
+            raise ValueError(f"scale {self.name}: timestep_further {tuple(self.timestep_further)} repeats factors of "
+                             f"timestep_factors {tuple(self.timestep_factors)}")
         if self.timestep_tasks is not None:
             from .. import tasks as tk
 
@@ -226,6 +233,7 @@ SMOKE = Scale(
     render_frames=8,
     slice_grid=4,  # 16 points: the same batch shape as the populations
     timestep_factors=(2,),
+    timestep_further=(),  # a refined program more to compile; the laptop and paper stores measure it
     timestep_tasks=("locomotion_84",),  # the check's code on one task: a refined manipulation program costs a compile
     held_out_seeds=(100,),
     convergence_factors=(1,),  # the part's cells on the benchmark's own runs: no refined programs to compile

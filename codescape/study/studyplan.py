@@ -103,6 +103,9 @@ class StudyPlan:
     def timestep(self) -> list[Cell]:
         return pl.timestep_cells(self.scale, self.tasks, self.selection)
 
+    def further(self) -> list[Cell]:
+        return pl.further_cells(self.scale, self.tasks, self.selection)
+
     def stability(self) -> list[Cell]:
         return pl.stability_cells(self.scale, self.parts, self.tasks, self.selection)
 

@@ -259,6 +259,9 @@ def _timestep_tables(s: dict, factors: list) -> tuple[list, list]:
     for t, by in s["timestep"].items():
         for algo, v in by.items():
             cols = [f"{v['mean'][f]:.4g} ± {v['std'][f]:.2g}" for f in factors]
+            cols += [f"{v['further'][f]['mean']:.4g}" + (f" ({v['further'][f]['designs']} designs)"
+                                                          if v["further"][f]["designs"] != len(v["losses"]["1"]) else "")
+                     if f in v.get("further", {}) else "—" for f in s.get("timestep_further", [])]
             r = by_median.get(t, {}).get(algo)
             rows.append([t, label(algo), *cols, f"{v['moved']:.3g}", f"{v['rank']} of {v['of']}",
                          f"{r} of {len(by_median[t])}" if r else "—"])
@@ -281,9 +284,12 @@ def timestep(doc: Doc, s: dict):
           "the time discretisation, not to the robot. Where a gait is chaotic the refined losses need not settle "
           "either, so the columns are each one sample. The last columns rank the algorithms by the mean at the "
           "smallest step, and at dt by the mean of the stability part's medians (each design's loss over copies moved "
-          "by rounding-sized steps), where it ran.")
+          "by rounding-sized steps), where it ran." + (" The mean columns further right evaluate the same designs at "
+                                                      "still smaller steps, in cells of their own; no other number "
+                                                      "reads them." if s.get("timestep_further") else ""))
     rows, lines = _timestep_tables(s, factors)
     doc.table(["task", "algorithm", *(f"dt / {f}" if f != "1" else "dt (the benchmark)" for f in factors),
+               *(f"dt / {f} (mean)" for f in s.get("timestep_further", [])),
                f"largest |change| to dt / {factors[-1]}", f"rank at dt / {factors[-1]}",
                "rank at dt by the moved copies' medians"], rows)
     doc.p("By mean loss: " + "; ".join(lines) + ".")

@@ -1,6 +1,7 @@
 """The time-step check's numbers (``plan.timestep_cells``): each algorithm's best designs at its
 selected setting, their float64 loss at the task's time step and at smaller ones, the rank at the
-smallest, the headline's margin at each step, and the designs whose loss at dt moved."""
+smallest, the headline's margin at each step, the designs whose loss at dt moved, and their losses
+at the further factors (``plan.further_cells``), which no other number reads."""
 
 from __future__ import annotations
 
@@ -77,16 +78,37 @@ def _margins(out: dict, init: dict, factors) -> None:
                                                         "improvement": imp["gc-pfo"], "next_improvement": base[nxt]}
 
 
+def _further(ctx: Context, out: dict) -> list:
+    """Each algorithm's designs at the check's further factors (``plan.further_cells``), beside its
+    check: ``out[task][algo]["further"][f]`` = ``{"losses", "mean", "designs"}`` where measured.
+    Returns the factors where any design was measured."""
+    got: dict = {}
+    for c in ctx.study.further():
+        if c.id in ctx.results:
+            algo = c.extra["design"].split("/")[2]
+            got.setdefault(c.task, {}).setdefault(algo, []).append(ctx.results.row(c.id).result["losses"])
+    factors = [str(int(f)) for f in ctx.sc.timestep_further]
+    for t, by in got.items():
+        for algo, rs in by.items():
+            if algo in out.get(t, {}):
+                out[t][algo]["further"] = {f: {"losses": [r[f] for r in rs], "mean": float(np.mean([r[f] for r in rs])),
+                                               "designs": len(rs)} for f in factors}
+    return factors if got else []
+
+
 def timestep(ctx: Context) -> dict:
-    """``timestep`` (task -> algo -> losses, rank, margins) and ``timestep_recorded_differs``."""
+    """``timestep`` (task -> algo -> losses, rank, margins, the further factors' losses) and
+    ``timestep_recorded_differs``."""
     got, init, differs = _checked(ctx)
     if not got:
         return {}
     factors = ["1", *(str(int(f)) for f in ctx.sc.timestep_factors)]
     out = _per_algorithm(got, ctx.tasks, factors, pl.algorithms(ctx.sc))
     _margins(out, init, factors)
+    further = _further(ctx, out)
     differs.sort(key=lambda d: (abs(d["recorded"] - d["now"]), d["cell"]), reverse=True)
     best = {t: {f: min(by, key=lambda a: np.mean(by[a]["losses"][f])) for f in ("1", factors[-1])}
             for t, by in out.items()}
     return {"timestep_recorded_differs": differs, "timestep": out, "timestep_factors": factors,
-            "timestep_best": best, "timestep_designs": sum(len(v) for by in got.values() for v in by.values())}
+            "timestep_best": best, "timestep_designs": sum(len(v) for by in got.values() for v in by.values()),
+            **({"timestep_further": further} if further else {})}
