@@ -13,7 +13,7 @@ def run(args) -> int:
     for name in tasks.names():
         t = tasks.make(name)
         conv = tasks.CONVERGED.get(name)
-        step = (f"  converged step dt / {conv.factor}" if conv.factor > 1 else "  converged step dt") if conv else ""
+        step = "" if conv is None else "  converged step dt" + (f" / {conv.factor}" if conv.factor > 1 else "")
         print(f"{name:18s} dim {t.dim:4d}  morphology {t.space.n_morphology:4d}  control {t.space.n_control:3d}  "
               f"population {t.info.population}{step}  {t.info.description}")
     return 0

@@ -3,8 +3,8 @@
 ``make(name, fidelity="converged")`` (:mod:`codescape.tasks.registry`) simulates the same span of time as
 ``fidelity="paper"`` (the configuration as written) at ``dt / k``, with ``k`` the
 factor at which the convergence rule of :mod:`codescape.study.convergence` was
-measured to hold for the task (:data:`CONVERGED`; ``docs/physics.md`` has the
-table). A refinement (:func:`codescape.tasks.refined`) changes the time step, the step count and
+measured to hold for the task (:data:`CONVERGED`; ``docs/physics-locomotion.md`` and
+``docs/physics-manipulation.md`` have the tables). A refinement (:func:`codescape.tasks.refined`) changes the time step, the step count and
 whatever is counted in steps; every other setting is the caller's.
 """
 

@@ -61,10 +61,11 @@ def minutes(ctx: Context) -> dict:
     held_ids = {c.id for c in held}
     # the convergence part's own cells: not the benchmark's runs, nor the other parts' checks of them
     shared = {c.id for c in runs + ctx.study.timestep() + ctx.study.stability()}
-    conv = [c for c in ctx.plan.get("convergence", ()) if c.kind != "init" and c.id not in shared | held_ids]
-    conv_ids = {c.id for c in conv}
+    not_conv = shared | held_ids
+    conv = [c for c in ctx.plan.get("convergence", ()) if c.kind != "init" and c.id not in not_conv]
     # the runs of stage 2 (the grid's extensions, the convergence part's at dt) are counted as runs
-    s2 = [c for c in ctx.study.stage2() if c.id not in held_ids | conv_ids | {r.id for r in runs}]
+    not_s2 = held_ids | {c.id for c in conv} | {r.id for r in runs}
+    s2 = [c for c in ctx.study.stage2() if c.id not in not_s2]
     groups = dict(zip(MINUTE_GROUPS, (
         runs, [c for c in s1 if c.kind == "landscape"], [c for c in s2 if c.kind != "stability"],
         [c for c in s1 if c.kind == "init"] + ctx.study.stage3(),
